@@ -1,0 +1,1 @@
+"""ONNX export of the trained rollout and its parity checks (a later issue)."""

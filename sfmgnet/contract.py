@@ -1,0 +1,29 @@
+"""The data contract every layer shares: axis letters, units, time constants (stdlib only).
+
+Axis letters used in shapes and einsum strings throughout the code base:
+
+- ``S``: scenes (simulation runs, evaluation windows) in a batch
+- ``A``: agents (pedestrians) in a scene, padded; a boolean agent mask marks the real ones
+- ``T``: time steps
+- ``K``: neighbours of an agent, or goal hypotheses
+- ``M``: line-segment obstacles; ``C``: circle obstacles
+
+Units: positions in metres [m], velocities in [m/s], forces are accelerations in [m/s²]
+(the social force model works per unit mass), times in seconds [s], angles in radians.
+"""
+
+from typing import Final
+
+SCHEMA_VERSION: Final = "1"
+
+#: Integration step of the simulator and of the network's rollout [s].
+SIM_STEP_S: Final = 0.1
+
+#: Annotation step of the ETH/UCY recordings [s].
+ANNOTATION_STEP_S: Final = 0.4
+
+#: Names of the force components of Eq. 10, in the order they are stored on the force axis.
+FORCE_COMPONENTS: Final = ("goal", "obstacle", "pedestrian", "group", "noise")
+
+#: Group id of an agent that belongs to no group.
+NO_GROUP: Final = -1
