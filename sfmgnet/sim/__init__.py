@@ -1,0 +1,1 @@
+"""The synthetic crowd: the crossing-passageways scenario and the batched SFMG simulator."""
