@@ -27,3 +27,7 @@ FORCE_COMPONENTS: Final = ("goal", "obstacle", "pedestrian", "group", "noise")
 
 #: Group id of an agent that belongs to no group.
 NO_GROUP: Final = -1
+
+#: Per-force breakdown a predictor returns for each predicted step, in this order on its axis:
+#: the four modelled forces and their recombined total (what moved the agent).
+PREDICTED_FORCES: Final = ("goal", "obstacle", "pedestrian", "group", "total")

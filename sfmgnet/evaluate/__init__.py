@@ -1,0 +1,1 @@
+"""The evaluation harness: protocol windows, metrics, predictors, tables."""

@@ -1,0 +1,67 @@
+"""Joint rollout of every agent of a batch of scenes under an acceleration model.
+
+The SFMG baseline rolls out the analytic forces with it; the network's rollout uses the same
+loop with the learned modules, so both integrate, clamp and sample identically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+
+from sfmgnet.physics.integrate import Integrator, SemiImplicitEuler, State
+
+#: (state) -> (S, A, F, 2) accelerations [m/s²]; the last entry on F is the total that moves
+#: the agents, the others its named components.
+AccelerationModel = Callable[[State], Tensor]
+
+
+class Rollout(NamedTuple):
+    """Sampled outputs of a rollout, at every ``output_every``-th internal step.
+
+    Attributes:
+        positions: (S, A, T, 2) [m] after each output interval.
+        velocities: (S, A, T, 2) [m/s] at the same instants.
+        forces: (S, A, T, F, 2) [m/s²]: the accelerations at the start of each output
+            interval (the ones that drove its first internal step).
+    """
+
+    positions: Tensor
+    velocities: Tensor
+    forces: Tensor
+
+
+def rollout(
+    start: State,
+    acceleration: AccelerationModel,
+    max_speed: Tensor,
+    agent_mask: Tensor,
+    n_outputs: int,
+    output_every: int,
+    dt_s: float,
+    integrator: Integrator | None = None,
+) -> Rollout:
+    """Integrate ``n_outputs × output_every`` internal steps of ``dt_s`` seconds.
+
+    Args:
+        start: initial positions (S, A, 2) [m] and velocities (S, A, 2) [m/s].
+        max_speed: (S, A) speed clamp [m/s]; agent_mask: (S, A) bool (padding stays put).
+    """
+    integrator = integrator or SemiImplicitEuler()
+    keep = agent_mask.unsqueeze(-1)
+    state = start
+    positions, velocities, forces = [], [], []
+    for _ in range(n_outputs):
+        for internal in range(output_every):
+            accelerations = acceleration(state)
+            if internal == 0:
+                forces.append(accelerations)
+            moved = integrator.step(state, accelerations[:, :, -1], max_speed, dt_s)
+            state = State(torch.where(keep, moved.pos, state.pos),
+                          torch.where(keep, moved.vel, state.vel))
+        positions.append(state.pos)
+        velocities.append(state.vel)
+    return Rollout(torch.stack(positions, 2), torch.stack(velocities, 2), torch.stack(forces, 2))
