@@ -98,6 +98,88 @@ def cmd_plot_sim(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
+def _frame_range(text: str) -> tuple[int, int]:
+    try:
+        first, last = (int(part) for part in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected FIRST:LAST frame numbers, got {text!r}"
+                                         ) from None
+    if last < first:
+        raise argparse.ArgumentTypeError(f"last frame {last} is before first frame {first}")
+    return first, last
+
+
+def _name_list(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return names
+
+
+def _data_root(args: argparse.Namespace) -> Path:
+    from sfmgnet.data import resolve_data_root
+
+    try:
+        return resolve_data_root(args.data_root)
+    except FileNotFoundError as error:
+        raise CommandError(str(error)) from error
+
+
+def cmd_evaluate(args: argparse.Namespace) -> None:
+    """Run predictors over real scenes under the 8/12 protocol and print the table."""
+    import json
+
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.harness import evaluate, format_collision_table, format_table
+    from sfmgnet.evaluate.predictors import baseline_predictors
+    from sfmgnet.evaluate.windows import scene_windows
+
+    root = _data_root(args)
+    known = baseline_predictors()
+    if unknown := [name for name in args.predictors if name not in known]:
+        raise CommandError(f"--predictors: unknown {', '.join(unknown)}; known: "
+                           f"{', '.join(known)}")
+    scenes, unavailable = {}, []
+    for name in args.scenes:
+        try:
+            scenes[name] = scene_windows(load_scene(root, name))
+        except SceneUnavailableError as error:
+            logger.warning("%s", error)
+            unavailable.append(name)
+    if not scenes:
+        raise CommandError(f"--scenes: none of {', '.join(args.scenes)} is available under "
+                           f"{root}")
+    results = evaluate(scenes, [known[name] for name in args.predictors])
+    results["unavailable"] = unavailable
+    print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
+    print(format_table(results))
+    print()
+    print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
+    print(format_collision_table(results))
+    if unavailable:
+        print(f"unavailable under {root}: {', '.join(unavailable)}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def cmd_plot_scene(args: argparse.Namespace) -> None:
+    """Draw a stretch of a real recording with its obstacles, destinations and groups."""
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.plots import plot_scene
+
+    root = _data_root(args)
+    try:
+        scene = load_scene(root, args.scene)
+        recording = scene.recording(args.recording)
+        first, last = args.frames
+        out = plot_scene(recording, first, last, args.out)
+    except (SceneUnavailableError, KeyError, ValueError) as error:
+        raise CommandError(str(error).strip("'\"")) from error
+    print(f"wrote {out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sfmgnet",
@@ -138,6 +220,38 @@ def build_parser() -> argparse.ArgumentParser:
     plot_sim.add_argument("--run", type=int, default=0, help="index of the run to draw")
     plot_sim.add_argument("--out", type=Path, default=Path("sim.png"), help="output PNG")
     plot_sim.set_defaults(handler=cmd_plot_sim)
+
+    data_root_help = "OpenTraj-layout data root (default: $SFMGNET_DATA)"
+    evaluate = commands.add_parser(
+        "evaluate", help="evaluate predictors on real scenes (ETH/UCY)",
+        description="Every window of 8 observed and 12 predicted 0.4 s steps at which the "
+                    "target is annotated throughout; ADE/FDE over targets, near-collision "
+                    "rates over every pedestrian of each window.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    evaluate.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    evaluate.add_argument("--scenes", type=_name_list, default=["eth", "zara01", "univ"],
+                          help="comma-separated scene names (eth, hotel, zara01, zara02, univ)")
+    evaluate.add_argument("--predictors", type=_name_list, default=["cv", "cv3", "sfmg"],
+                          help="comma-separated predictor names")
+    evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
+    evaluate.set_defaults(handler=cmd_evaluate)
+
+    plot_scene = commands.add_parser(
+        "plot-scene", help="draw a stretch of a real scene over its reference image",
+        description="Draw tracks, obstacles, destinations and groups of a frame range, over "
+                    "reference.png through H.txt where present, else in world metres.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    plot_scene.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    plot_scene.add_argument("--scene", required=True, help="scene name, e.g. eth")
+    plot_scene.add_argument("--recording", default=None,
+                            help="recording of a multi-recording scene (univ: students01, "
+                                 "students03); default the first")
+    plot_scene.add_argument("--frames", type=_frame_range, required=True,
+                            help="FIRST:LAST frame numbers, both inclusive")
+    plot_scene.add_argument("--out", type=Path, default=Path("scene.png"), help="output PNG")
+    plot_scene.set_defaults(handler=cmd_plot_scene)
     return parser
 
 

@@ -1,16 +1,25 @@
-"""Figures: one simulation run of a synthetic crowd (walls, trajectories, groups, goals).
+"""Figures: a simulation run of a synthetic crowd, and a stretch of a real recording.
 
 matplotlib (the ``plot`` extra) is imported here only, with the non-interactive Agg backend.
 """
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 
 from sfmgnet.contract import NO_GROUP
+from sfmgnet.data.base import Recording
+from sfmgnet.data.opentraj import world_to_pixels
 from sfmgnet.sim.crowd import SPLIT_NAMES, SyntheticCrowd
+
+logger = logging.getLogger(__name__)
+
+#: A reference image is used as background only if this share of the drawn annotations
+#: project onto it.
+MIN_SHARE_ON_IMAGE = 0.8
 
 
 def plot_simulation_run(crowd: SyntheticCrowd, run: int, out: str | Path) -> Path:
@@ -63,6 +72,87 @@ def plot_simulation_run(crowd: SyntheticCrowd, run: int, out: str | Path) -> Pat
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_scene(recording: Recording, first_frame: int, last_frame: int, out: str | Path,
+               title: str = "") -> Path:
+    """Draw the tracks of ``recording`` between two frames (both inclusive) with its obstacles,
+    destinations and groups: over the reference image through the homography where both
+    exist, else in world metres. This is the check that obstacles line up with the tracks.
+
+    Raises:
+        ValueError: no annotation in the frame range.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tracks = recording.tracks
+    chosen = (tracks.frame >= first_frame) & (tracks.frame <= last_frame)
+    if not chosen.any():
+        raise ValueError(f"--frames: no annotation of {recording.name} between frames "
+                         f"{first_frame} and {last_frame} (its frames span "
+                         f"{tracks.frame.min()}..{tracks.frame.max()})")
+    on_image = recording.homography is not None and recording.reference_image is not None
+    image = plt.imread(recording.reference_image) if on_image else None
+    note = ""
+    if on_image:
+        # Draw on the image only if the homography puts the tracks on it (students03's H.txt
+        # does not: its tracks were re-centred after the homography was made).
+        pixels = world_to_pixels(recording.homography, tracks.position[chosen])
+        height, width = image.shape[:2]
+        inside = ((pixels >= 0) & (pixels < [width, height])).all(axis=1).mean()
+        if inside < MIN_SHARE_ON_IMAGE:
+            on_image = False
+            note = f" (H.txt puts only {inside:.0%} of the tracks on the image)"
+            logger.warning("%s: %s; drawing in world metres", recording.name, note.strip(" ()"))
+
+    def to_plot(world: np.ndarray) -> np.ndarray:
+        if on_image:
+            return world_to_pixels(recording.homography, world)
+        return world
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(9, 7))
+    if on_image:
+        ax.imshow(image)
+    for segment in recording.segments:
+        xy = to_plot(np.linspace(segment[0], segment[1], 20))
+        ax.plot(xy[:, 0], xy[:, 1], color="yellow", linewidth=2.5)
+    for x, y, radius in recording.circles:
+        angle = np.linspace(0, 2 * np.pi, 60)
+        xy = to_plot(np.c_[x + radius * np.cos(angle), y + radius * np.sin(angle)])
+        ax.plot(xy[:, 0], xy[:, 1], color="yellow", linewidth=2)
+    if len(recording.destinations):
+        xy = to_plot(recording.destinations)
+        ax.plot(xy[:, 0], xy[:, 1], "*", color="magenta", markersize=14, label="destinations")
+    group_of = {member: k for k, group in enumerate(recording.groups) for member in group}
+    colours = plt.get_cmap("tab20")
+    for k, agent in enumerate(np.unique(tracks.agent_id[chosen])):
+        rows = chosen & (tracks.agent_id == agent)
+        xy = to_plot(tracks.position[rows])
+        group = group_of.get(int(agent))
+        colour = colours((group if group is not None else k) % 20)
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, linewidth=2.2 if group is not None else 1.4)
+        ax.plot(xy[-1, 0], xy[-1, 1], ">", color=colour, markersize=6)
+        ax.annotate(str(agent) + (f" g{group}" if group is not None else ""), xy[0],
+                    color=colour, fontsize=8, weight="bold")
+    frame_word = "image pixels (col, row)" if on_image else f"world [m]{note}"
+    ax.set_title(title or f"{recording.name}, frames {first_frame}..{last_frame}: tracks, "
+                 f"obstacles (yellow), destinations (*), g = group; {frame_word}", fontsize=9)
+    if not on_image:
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.grid(alpha=0.3)
+    elif len(recording.destinations):
+        ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
