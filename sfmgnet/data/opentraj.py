@@ -257,25 +257,33 @@ def read_groups(path: Path, known_ids: set[int]) -> tuple[tuple[tuple[int, ...],
     return tuple(groups), quirks.report()
 
 
-def read_destinations(path: Path, tracks: Tracks) -> tuple[np.ndarray, tuple[str, ...]]:
-    """Read ``destinations.txt`` (``x y`` per line); placeholders are dropped and far points
-    clipped onto the tracks' bounding box grown by ``DESTINATION_MARGIN_M``."""
-    quirks = _Quirks(path)
+def _read_point_lines(path: Path, quirks: _Quirks) -> list[tuple[int, float, float]]:
+    """``(line number, a, b)`` for every line of two finite numbers; the rest is noted."""
     points = []
     for number, line in enumerate(_read_text(path, quirks), start=1):
         fields = line.split()
         if not fields:
             continue
         try:
-            x, y = (float(v) for v in fields[:2])
+            first, second = (float(v) for v in fields[:2])
         except ValueError:
             quirks.add("unreadable line", f"line {number}: {line[:60]}")
             continue
         if len(fields) != 2:
             quirks.add("extra columns ignored", f"line {number}")
-        if not (math.isfinite(x) and math.isfinite(y)):
-            quirks.add("non-finite destination", f"line {number}")
+        if not (math.isfinite(first) and math.isfinite(second)):
+            quirks.add("non-finite point", f"line {number}")
             continue
+        points.append((number, first, second))
+    return points
+
+
+def read_destinations(path: Path, tracks: Tracks) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Read ``destinations.txt`` (``x y`` per line); placeholders are dropped and far points
+    clipped onto the tracks' bounding box grown by ``DESTINATION_MARGIN_M``."""
+    quirks = _Quirks(path)
+    points = []
+    for number, x, y in _read_point_lines(path, quirks):
         if max(abs(x), abs(y)) > PLACEHOLDER_COORDINATE_M:
             quirks.add("placeholder destination ignored", f"line {number}: {x:g} {y:g}")
             continue
@@ -378,18 +386,7 @@ def read_image_outline(path: Path, homography: np.ndarray) -> tuple[np.ndarray, 
     """Read an obstacle outline in image pixels (``col row`` per line, a polyline) and return
     its consecutive point pairs as world segments (M, 2, 2)."""
     quirks = _Quirks(path)
-    points = []
-    for number, line in enumerate(_read_text(path, quirks), start=1):
-        fields = line.split()
-        if not fields:
-            continue
-        try:
-            col, row = (float(v) for v in fields[:2])
-        except ValueError:
-            quirks.add("unreadable line", f"line {number}: {line[:60]}")
-            continue
-        if math.isfinite(col) and math.isfinite(row):
-            points.append((col, row))
+    points = [(col, row) for _, col, row in _read_point_lines(path, quirks)]
     if len(points) < 2:
         quirks.add("fewer than two outline points, no obstacles from it")
         return np.zeros((0, 2, 2)), quirks.report()
