@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench-sim clean
+.PHONY: run test lint bench-sim bench-imm clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,9 @@ test: lint
 
 bench-sim: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
+
+bench-imm: $(STAMP)
+	$(BIN)/python benchmarks/bench_imm.py
 
 clean:
 	rm -rf $(VENV) data .pytest_cache .ruff_cache

@@ -189,3 +189,56 @@ class CrowdConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """The IMM goal estimator (paper section 4.5): CTRV goal hypotheses, one goal-directed
+    Kalman filter per hypothesis, mixed by a sticky Markov chain.
+
+    Attributes:
+        n_hypotheses: K, CTRV hypotheses per track (destinations of the scene come on top).
+        max_turn_rad: the CTRV turn over the horizon spans [−max, +max] in K equal steps [rad].
+        look_ahead_m: arc length of every CTRV rollout [m] (≈ a walker's 4.8 s).
+        horizon_s: duration of the CTRV rollout [s]; turn rates are ω_k = turn_k / horizon.
+        tau_s: relaxation time of the goal-directed motion model [s] (the SFMG τ).
+        accel_std_mps2: std of the white acceleration noise of the motion model [m/s²].
+        position_std_m: std of the position measurement noise [m].
+        initial_speed_std_mps: std of the first velocity estimate, from two positions [m/s].
+        stay_probability: diagonal of the transition matrix (the rest spread evenly).
+        regenerate_angle_rad: hypotheses are regenerated when the estimated heading is more
+            than this away from the direction to every CTRV hypothesis [rad] ...
+        regenerate_distance_fraction: ... or when the nearest CTRV hypothesis is closer than
+            this fraction of ``look_ahead_m`` (the walker has nearly reached them).
+        min_speed_mps: below this speed the heading is undefined: hypotheses are kept [m/s].
+        forget_after_s: a track unseen for longer than this is dropped [s].
+    """
+
+    n_hypotheses: int = 9
+    max_turn_rad: float = math.pi / 2
+    look_ahead_m: float = 8.0
+    horizon_s: float = 4.8
+    tau_s: float = 0.5
+    accel_std_mps2: float = 0.5
+    position_std_m: float = 0.1
+    initial_speed_std_mps: float = 0.5
+    stay_probability: float = 0.9
+    regenerate_angle_rad: float = math.pi / 3
+    regenerate_distance_fraction: float = 0.5
+    min_speed_mps: float = 0.2
+    forget_after_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.n_hypotheses < 1:
+            raise ValueError(f"GoalConfig.n_hypotheses must be >= 1, got {self.n_hypotheses}")
+        for name in ("look_ahead_m", "horizon_s", "tau_s", "accel_std_mps2", "position_std_m",
+                     "initial_speed_std_mps", "forget_after_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"GoalConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.stay_probability <= 1:
+            raise ValueError("GoalConfig.stay_probability must be in (0, 1]")
+        if not 0 <= self.max_turn_rad <= math.pi:
+            raise ValueError("GoalConfig.max_turn_rad must be in [0, pi]")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

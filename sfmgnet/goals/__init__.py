@@ -1,0 +1,1 @@
+"""Goal estimation: CTRV goal hypotheses and a batched IMM over them (numpy only)."""
