@@ -164,6 +164,64 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         print(f"wrote {args.json}")
 
 
+def cmd_goals_eval(args: argparse.Namespace) -> None:
+    """Angular error of the goal direction e_α: the IMM against the last heading."""
+    import json
+
+    import numpy as np
+
+    from sfmgnet.config import GoalConfig
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.goals import goal_direction_errors, scene_goal_errors, synthetic_windows
+    from sfmgnet.evaluate.windows import scene_windows
+
+    config = GoalConfig()
+    results: dict[str, object] = {"scenes": {}, "config": config.to_dict(), "unavailable": []}
+    scenes = results["scenes"]
+    if args.scenes:
+        root = _data_root(args)
+        for name in args.scenes:
+            try:
+                windows = scene_windows(load_scene(root, name))
+            except SceneUnavailableError as error:
+                logger.warning("%s", error)
+                results["unavailable"].append(name)
+                continue
+            scenes[name] = scene_goal_errors(windows, config)
+    if args.synthetic is not None:
+        try:
+            from sfmgnet.sim.crowd import SyntheticCrowd
+
+            crowd = SyntheticCrowd.load(args.synthetic)
+        except (OSError, ValueError) as error:
+            raise CommandError(f"--synthetic: {error}") from error
+        runs = crowd.runs_in(args.split)
+        history, future_end = synthetic_windows(crowd.position[runs], crowd.active[runs],
+                                                crowd.dt_s, 0.4)
+        mask = np.ones(history.shape[:2], bool)
+        scenes["synthetic"] = goal_direction_errors(history, mask, future_end, 0.4, config)
+        # The simulator's positions are exact; trackers see noise. The same windows with 5 cm
+        # of Gaussian position noise (seeded), clearly named, beside the clean ones.
+        noisy = history + np.random.default_rng(0).normal(0.0, 0.05, history.shape)
+        scenes["synthetic+noise5cm"] = goal_direction_errors(noisy, mask, future_end, 0.4,
+                                                             config)
+    if not scenes:
+        raise CommandError("nothing to evaluate: give --scenes and/or --synthetic")
+    print("angular error of e_alpha vs the direction to the position 4.8 s later [deg], "
+          "mean / median (windows)")
+    names = ["imm", "heading", "imm+destinations"]
+    print("| scene | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for scene, row in scenes.items():
+        cells = [f"{row[n]['mean_deg']:.1f} / {row[n]['median_deg']:.1f} ({row[n]['windows']})"
+                 if n in row else "-" for n in names]
+        print(f"| {scene} | " + " | ".join(cells) + " |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
 def cmd_plot_scene(args: argparse.Namespace) -> None:
     """Draw a stretch of a real recording with its obstacles, destinations and groups."""
     from sfmgnet.data import SceneUnavailableError, load_scene
@@ -236,6 +294,23 @@ def build_parser() -> argparse.ArgumentParser:
                           help="comma-separated predictor names")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
+
+    goals = commands.add_parser(
+        "goals-eval", help="how well the IMM estimates the goal direction",
+        description="Angular error between e_alpha at the last observed step and the direction "
+                    "to the true position 12 steps (4.8 s) later, for the IMM (with and "
+                    "without the scene's destinations) and the last observed heading.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    goals.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    goals.add_argument("--scenes", type=_name_list, default=["eth", "zara01", "univ"],
+                       help="comma-separated real scenes")
+    goals.add_argument("--synthetic", type=Path, default=None,
+                       help="also a synthetic crowd file (from `sfmgnet simulate`)")
+    goals.add_argument("--split", choices=("train", "dev", "test"), default="test",
+                       help="split of the synthetic crowd")
+    goals.add_argument("--json", type=Path, default=None, help="write the results here")
+    goals.set_defaults(handler=cmd_goals_eval)
 
     plot_scene = commands.add_parser(
         "plot-scene", help="draw a stretch of a real scene over its reference image",

@@ -60,8 +60,8 @@ def test_bad_arguments_are_named(tmp_path, capsys):
     assert "not a synthetic crowd file" in capsys.readouterr().err
 
 
-def test_console_script_runs_without_importing_torch_for_help():
+def test_help_and_the_goal_tracker_do_not_import_torch():
     code = ("import sys; from sfmgnet.cli import build_parser; build_parser(); "
-            "import service, model_export, clients; "
+            "import service, model_export, clients, sfmgnet.goals.tracker; "
             "assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -8,13 +8,14 @@ where it has one.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
 
-from sfmgnet.config import SFMGParams
+from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.evaluate.goals import window_goal_directions
 from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 from sfmgnet.physics.integrate import State
@@ -83,14 +84,18 @@ class SFMGBaseline:
     """The analytic SFMG forces rolled out at 0.1 s from the observed state.
 
     Initial velocity: the last observed displacement over one step; desired speed: the observed
-    speed over the last three steps; goal: the point ``goal_distance_m`` ahead along the last
-    observed heading. Obstacles and groups of the scene are used.
+    speed over the last three steps; goal: the point ``goal_distance_m`` ahead along the goal
+    direction, which is the IMM's e_α over each agent's observed history (with the scene's
+    destinations as extra hypotheses) for ``goal_source="imm"``, or the last observed heading
+    for ``"heading"``. Obstacles and groups of the scene are used.
     """
 
     name: str = "sfmg"
     params: SFMGParams = field(default_factory=SFMGParams)
     goal_distance_m: float = 10.0
     dt_s: float = SIM_STEP_S
+    goal_source: Literal["imm", "heading"] = "imm"
+    goal_config: GoalConfig = field(default_factory=GoalConfig)
 
     def predict(self, windows: WindowBatch) -> Prediction:
         dtype = torch.float64
@@ -100,6 +105,12 @@ class SFMGBaseline:
         speed = np.linalg.norm(mean3, axis=-1) / windows.step_s
         now = windows.history[:, :, OBS_STEPS - 1]
         heading = velocity / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-9)
+        if self.goal_source == "imm":
+            direction, _ = window_goal_directions(windows, self.goal_config,
+                                                  use_destinations=True)
+            # An agent the IMM could not start (no velocity yet) keeps its heading.
+            known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0
+            heading = np.where(known, direction, heading)
         goal = now + self.goal_distance_m * heading
         return self._roll(windows, now, velocity, goal, speed, dtype)
 
@@ -141,4 +152,5 @@ def baseline_predictors() -> dict[str, Predictor]:
         "cv": ConstantVelocity("cv", 1),
         "cv3": ConstantVelocity("cv3", 3),
         "sfmg": SFMGBaseline(),
+        "sfmg-heading": SFMGBaseline("sfmg-heading", goal_source="heading"),
     }
