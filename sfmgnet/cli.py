@@ -167,12 +167,13 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 def cmd_goals_eval(args: argparse.Namespace) -> None:
     """Angular error of the goal direction e_α: the IMM against the last heading."""
     import json
+    from dataclasses import replace
 
     import numpy as np
 
     from sfmgnet.config import GoalConfig
     from sfmgnet.data import SceneUnavailableError, load_scene
-    from sfmgnet.evaluate.goals import goal_direction_errors, scene_goal_errors, synthetic_windows
+    from sfmgnet.evaluate.goals import scene_goal_errors, synthetic_windows
     from sfmgnet.evaluate.windows import scene_windows
 
     config = GoalConfig()
@@ -195,21 +196,19 @@ def cmd_goals_eval(args: argparse.Namespace) -> None:
             crowd = SyntheticCrowd.load(args.synthetic)
         except (OSError, ValueError) as error:
             raise CommandError(f"--synthetic: {error}") from error
-        runs = crowd.runs_in(args.split)
-        history, future_end = synthetic_windows(crowd.position[runs], crowd.active[runs],
-                                                crowd.dt_s, 0.4)
-        mask = np.ones(history.shape[:2], bool)
-        scenes["synthetic"] = goal_direction_errors(history, mask, future_end, 0.4, config)
+        windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
+        scenes["synthetic"] = scene_goal_errors(windows, config)
         # The simulator's positions are exact; trackers see noise. The same windows with 5 cm
-        # of Gaussian position noise (seeded), clearly named, beside the clean ones.
-        noisy = history + np.random.default_rng(0).normal(0.0, 0.05, history.shape)
-        scenes["synthetic+noise5cm"] = goal_direction_errors(noisy, mask, future_end, 0.4,
-                                                             config)
+        # of Gaussian position noise on the observed steps (seeded), labelled as such.
+        noise = np.random.default_rng(0).normal(0.0, 0.05, windows.history.shape)
+        noisy = replace(windows, history=np.where(windows.history_mask[..., None],
+                                                  windows.history + noise, 0.0))
+        scenes["synthetic+noise5cm"] = scene_goal_errors(noisy, config)
     if not scenes:
         raise CommandError("nothing to evaluate: give --scenes and/or --synthetic")
     print("angular error of e_alpha vs the direction to the position 4.8 s later [deg], "
           "mean / median (windows)")
-    names = ["imm", "heading", "imm+destinations"]
+    names = ["imm", "heading", "imm+destinations", "imm-without-social-forces"]
     print("| scene | " + " | ".join(names) + " |")
     print("|---" * (len(names) + 1) + "|")
     for scene, row in scenes.items():

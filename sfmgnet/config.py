@@ -208,8 +208,8 @@ class GoalConfig:
         stay_probability: diagonal of the transition matrix (the rest spread evenly).
         regenerate_angle_rad: hypotheses are regenerated when the estimated heading is more
             than this away from the direction to every CTRV hypothesis [rad] ...
-        regenerate_distance_fraction: ... or when the nearest CTRV hypothesis is closer than
-            this fraction of ``look_ahead_m`` (the walker has nearly reached them).
+        regenerate_distance_fraction: ... or when the most probable CTRV hypothesis is closer
+            than this fraction of ``look_ahead_m`` (the walker has nearly reached it).
         min_speed_mps: below this speed the heading is undefined: hypotheses are kept [m/s].
         forget_after_s: a track unseen for longer than this is dropped [s].
     """
@@ -219,7 +219,7 @@ class GoalConfig:
     look_ahead_m: float = 8.0
     horizon_s: float = 4.8
     tau_s: float = 0.5
-    accel_std_mps2: float = 0.5
+    accel_std_mps2: float = 1.0
     position_std_m: float = 0.1
     initial_speed_std_mps: float = 0.5
     stay_probability: float = 0.9

@@ -1,6 +1,11 @@
-"""How well the goal direction e_α is estimated: the IMM against the last heading.
+"""Goal directions e_α for the agents of evaluation windows, and how well they are estimated.
 
-For every window, e_α at the last observed step is compared with the direction from there to
+The IMM sees each agent's observed positions and, as known inputs, the social accelerations
+(obstacles, neighbours, group) that the SFMG physics computes from the observed scene, so its
+modes compete on the goal alone. Those forces are computed without knowing any goal: the
+desired direction is the observed heading and the desired speed the observed speed.
+
+Quality: for every window, e_α at the last observed step against the direction from there to
 the true position 12 steps (4.8 s) later. Windows whose target moves less than
 ``MIN_DISPLACEMENT_M`` in those 4.8 s have no direction to speak of and are left out.
 """
@@ -10,32 +15,75 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import torch
 
-from sfmgnet.config import GoalConfig
-from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WINDOW_STEPS, WindowBatch
+from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.contract import NO_GROUP
+from sfmgnet.data.base import Recording, Tracks
+from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
+from sfmgnet.physics.forces import Obstacles, sfmg_forces
 
 #: Targets that move less than this in the 4.8 s horizon are left out [m].
 MIN_DISPLACEMENT_M = 0.5
+#: The heading goal used to compute social forces lies this far along the heading [m].
+_HEADING_GOAL_M = 10.0
+
+
+def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | None = None
+                                  ) -> np.ndarray:
+    """Obstacle + pedestrian + group accelerations at every observed step, (S, A, 8, 2).
+
+    At step k each agent annotated at k − 1 and k has velocity (x_k − x_{k−1}) / step; the
+    forces of Eq. 10 are evaluated among those agents with the heading as desired direction
+    and the speed as desired speed. Step 0 (no velocity) is zero.
+    """
+    params = params or SFMGParams()
+    dtype = torch.float64
+    obstacles = Obstacles(
+        torch.as_tensor(windows.segments, dtype=dtype), torch.as_tensor(windows.segment_mask),
+        torch.as_tensor(windows.circles, dtype=dtype), torch.as_tensor(windows.circle_mask),
+    )
+    group_id = torch.as_tensor(windows.group_id)
+    history = torch.as_tensor(windows.history, dtype=dtype)
+    seen = torch.as_tensor(windows.history_mask)
+    social = torch.zeros_like(history)
+    for step in range(1, OBS_STEPS):
+        mask = seen[:, :, step] & seen[:, :, step - 1]
+        pos = history[:, :, step]
+        vel = torch.where(mask[..., None], (pos - history[:, :, step - 1]) / windows.step_s, 0.0)
+        speed = torch.linalg.vector_norm(vel, dim=-1)
+        heading = vel / speed.clamp_min(1e-9)[..., None]
+        forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
+                             obstacles, params)
+        social[:, :, step] = forces.obstacle + forces.pedestrian + forces.group
+    return social.numpy()
 
 
 def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s: float,
-                          config: GoalConfig, destinations: np.ndarray | None = None
+                          config: GoalConfig, destinations: np.ndarray | None = None,
+                          accelerations: np.ndarray | None = None
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run one GoalTracker over many independent tracks' observed steps.
 
     Args:
         history: (N, T, 2) positions [m]; history_mask: (N, T) bool (False = not annotated).
         step_s: time between steps [s]; destinations: (D, 2) shared by all tracks, or None.
+        accelerations: (N, T, 2) social accelerations at each step [m/s²]; the one of step k
+            acts until step k + 1. None: none known.
 
     Returns:
         (e_α (N, 2), goal mixture (N, 2), ready (N,)) after the last step.
     """
     tracker = GoalTracker(config, destinations)
     ids = np.arange(len(history))
+    last_force = np.zeros((len(history), 2))
     for step in range(history.shape[1]):
         seen = history_mask[:, step]
-        tracker.update(ids[seen].tolist(), history[seen, step], step * step_s)
+        tracker.update(ids[seen].tolist(), history[seen, step], step * step_s,
+                       None if accelerations is None else last_force[seen])
+        if accelerations is not None:
+            last_force = np.where(seen[:, None], accelerations[:, step], last_force)
     estimate_ids = [i for i in ids.tolist() if i in tracker]
     direction = np.zeros((len(history), 2))
     goal = history[:, -1].copy()
@@ -48,11 +96,15 @@ def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s:
     return direction, goal, ready
 
 
-def window_goal_directions(windows: WindowBatch, config: GoalConfig,
-                           use_destinations: bool) -> tuple[np.ndarray, np.ndarray]:
+def window_goal_directions(windows: WindowBatch, config: GoalConfig, use_destinations: bool,
+                           social: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """e_α and the goal mixture of every agent of every scene, (S, A, 2) each.
 
     Scenes of one recording share its destinations; each recording runs one tracker.
+
+    Args:
+        social: (S, A, 8, 2) from :func:`observed_social_accelerations`, or None to run the
+            IMM without known forces.
     """
     n_scenes, n_agents = windows.agent_mask.shape
     direction = np.zeros((n_scenes, n_agents, 2))
@@ -64,9 +116,9 @@ def window_goal_directions(windows: WindowBatch, config: GoalConfig,
         if use_destinations:
             first = scenes[0]
             destinations = windows.destinations[first][windows.destination_mask[first]]
-        e, g, _ = track_goal_directions(windows.history[scenes][mask],
-                                        windows.history_mask[scenes][mask], windows.step_s,
-                                        config, destinations)
+        e, g, _ = track_goal_directions(
+            windows.history[scenes][mask], windows.history_mask[scenes][mask], windows.step_s,
+            config, destinations, None if social is None else social[scenes][mask])
         block_e = np.zeros((len(scenes), n_agents, 2))
         block_g = np.zeros((len(scenes), n_agents, 2))
         block_e[mask], block_g[mask] = e, g
@@ -90,76 +142,60 @@ def _summary(errors: np.ndarray) -> dict[str, Any]:
             "windows": len(errors)}
 
 
-def goal_direction_errors(history: np.ndarray, history_mask: np.ndarray, future_end: np.ndarray,
-                          step_s: float, config: GoalConfig,
-                          destinations: dict[str, np.ndarray] | None = None,
-                          group: np.ndarray | None = None) -> dict[str, Any]:
-    """Errors of the IMM and of the last heading for target windows.
-
-    Args:
-        history: (N, 8, 2) observed target positions; history_mask: (N, 8).
-        future_end: (N, 2) true position 12 steps after the last observed one [m].
-        destinations: per recording name, its destinations; with ``group`` (N,) naming each
-            window's recording, adds the ``imm+destinations`` entry.
-    """
-    truth = future_end - history[:, -1]
+def scene_goal_errors(windows: WindowBatch, config: GoalConfig) -> dict[str, Any]:
+    """Errors of the IMM (with social forces; without; with destinations) and of the last
+    heading over every target window of a scene."""
+    target = windows.target_mask
+    truth = windows.future[target][:, -1] - windows.history[target][:, -1]
     keep = np.linalg.norm(truth, axis=-1) >= MIN_DISPLACEMENT_M
-    history, history_mask, truth = history[keep], history_mask[keep], truth[keep]
-    heading = history[:, -1] - history[:, -2]
-    direction, _, _ = track_goal_directions(history, history_mask, step_s, config)
+    truth = truth[keep]
+
+    def errors(direction: np.ndarray) -> dict[str, Any]:
+        return _summary(angular_errors_deg(direction[target][keep], truth))
+
+    heading = windows.history[:, :, -1] - windows.history[:, :, -2]
+    social = observed_social_accelerations(windows)
     results = {
-        "imm": _summary(angular_errors_deg(direction, truth)),
-        "heading": _summary(angular_errors_deg(heading, truth)),
+        "imm": errors(window_goal_directions(windows, config, False, social)[0]),
+        "heading": errors(heading),
+        "imm+destinations": errors(window_goal_directions(windows, config, True, social)[0]),
+        "imm-without-social-forces": errors(window_goal_directions(windows, config, False,
+                                                                   None)[0]),
+        "left_out_below_displacement_m": {"threshold_m": MIN_DISPLACEMENT_M,
+                                          "windows": int((~keep).sum())},
     }
-    if destinations is not None and group is not None:
-        group = group[keep]
-        with_destinations = np.zeros_like(direction)
-        for name, points in destinations.items():
-            rows = group == name
-            if rows.any():
-                with_destinations[rows], _, _ = track_goal_directions(
-                    history[rows], history_mask[rows], step_s, config, points)
-        results["imm+destinations"] = _summary(angular_errors_deg(with_destinations, truth))
-    results["left_out_below_displacement_m"] = {"threshold_m": MIN_DISPLACEMENT_M,
-                                                "windows": int((~keep).sum())}
     return results
 
 
-def scene_goal_errors(windows: WindowBatch, config: GoalConfig) -> dict[str, Any]:
-    """:func:`goal_direction_errors` on every target window of a scene."""
-    target = windows.target_mask
-    recordings = np.broadcast_to(windows.recording[:, None], target.shape)[target]
-    destinations = {}
-    for name in np.unique(windows.recording):
-        first = np.flatnonzero(windows.recording == name)[0]
-        destinations[str(name)] = windows.destinations[first][windows.destination_mask[first]]
-    return goal_direction_errors(windows.history[target], windows.history_mask[target],
-                                 windows.future[target][:, -1], windows.step_s, config,
-                                 destinations, recordings)
-
-
-def synthetic_windows(position: np.ndarray, active: np.ndarray, sim_step_s: float,
-                      step_s: float, max_windows: int | None = None,
-                      seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Protocol windows of a synthetic crowd resampled to the annotation step.
+def synthetic_recordings(position: np.ndarray, active: np.ndarray, group_id: np.ndarray,
+                         segments: np.ndarray, sim_step_s: float, step_s: float,
+                         names: list[str]) -> list[Recording]:
+    """Synthetic runs as annotated recordings at ``step_s`` (every ``step_s / sim_step_s``-th
+    simulator step), so they go through the same windows as real scenes.
 
     Args:
-        position: (R, T, A, 2) at ``sim_step_s``; active: (R, T, A).
-        max_windows: keep at most this many, drawn at random with ``seed``.
-
-    Returns:
-        (history (N, 8, 2), future end (N, 2)).
+        position: (R, T, A, 2); active: (R, T, A); group_id: (R, A); segments: (R, M, 2, 2).
     """
     stride = round(step_s / sim_step_s)
-    pos, act = position[:, ::stride], active[:, ::stride]
-    n_steps = pos.shape[1]
-    starts = np.arange(n_steps - WINDOW_STEPS + 1)
-    full = np.stack([act[:, s:s + WINDOW_STEPS].all(axis=1) for s in starts], axis=1)  # R,S,A
-    run, start, agent = np.nonzero(full)
-    if max_windows is not None and len(run) > max_windows:
-        pick = np.sort(np.random.default_rng(seed).choice(len(run), max_windows, replace=False))
-        run, start, agent = run[pick], start[pick], agent[pick]
-    steps = start[:, None] + np.arange(OBS_STEPS)[None]
-    history = pos[run[:, None], steps, agent[:, None]]
-    future_end = pos[run, start + OBS_STEPS + PRED_STEPS - 1, agent]
-    return history, future_end
+    recordings = []
+    for run, name in enumerate(names):
+        pos, act = position[run, ::stride], active[run, ::stride]
+        step, agent = np.nonzero(act)
+        groups = tuple(tuple(np.flatnonzero(group_id[run] == g).tolist())
+                       for g in np.unique(group_id[run]) if g != NO_GROUP)
+        tracks = Tracks(step.astype(np.int64), agent.astype(np.int64), pos[step, agent].astype(
+            np.float64), 1, step_s)
+        recordings.append(Recording(name, tracks, groups=groups,
+                                    segments=segments[run].astype(np.float64)))
+    return recordings
+
+
+def synthetic_windows(crowd_arrays: dict[str, np.ndarray], runs: np.ndarray, sim_step_s: float,
+                      step_s: float) -> WindowBatch:
+    """The protocol windows of the synthetic runs ``runs``, as one batch."""
+    recordings = synthetic_recordings(
+        crowd_arrays["position"][runs], crowd_arrays["active"][runs],
+        crowd_arrays["group_id"][runs], crowd_arrays["segments"][runs], sim_step_s, step_s,
+        [f"run{r}" for r in runs])
+    batches = [build_windows(r, "synthetic") for r in recordings]
+    return concatenate([b for b in batches if b.n_scenes], "synthetic")

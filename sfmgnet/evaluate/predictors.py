@@ -15,7 +15,7 @@ import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import SIM_STEP_S
-from sfmgnet.evaluate.goals import window_goal_directions
+from sfmgnet.evaluate.goals import observed_social_accelerations, window_goal_directions
 from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 from sfmgnet.physics.integrate import State
@@ -86,7 +86,8 @@ class SFMGBaseline:
     Initial velocity: the last observed displacement over one step; desired speed: the observed
     speed over the last three steps; goal: the point ``goal_distance_m`` ahead along the goal
     direction, which is the IMM's e_α over each agent's observed history (with the scene's
-    destinations as extra hypotheses) for ``goal_source="imm"``, or the last observed heading
+    destinations as extra hypotheses and the observed social forces as known inputs) for
+    ``goal_source="imm"``, or the last observed heading
     for ``"heading"``. Obstacles and groups of the scene are used.
     """
 
@@ -107,7 +108,8 @@ class SFMGBaseline:
         heading = velocity / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-9)
         if self.goal_source == "imm":
             direction, _ = window_goal_directions(windows, self.goal_config,
-                                                  use_destinations=True)
+                                                  use_destinations=True,
+                                                  social=observed_social_accelerations(windows))
             # An agent the IMM could not start (no velocity yet) keeps its heading.
             known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0
             heading = np.where(known, direction, heading)

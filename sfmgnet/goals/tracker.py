@@ -9,9 +9,11 @@ keep it in any store.
 
 Hypothesis regeneration: after each update, a track's CTRV hypotheses are drawn anew from its
 current estimate when its heading points more than ``regenerate_angle_rad`` away from the
-direction to every one of them (it turned away from all of them), or when the nearest one is
-closer than ``regenerate_distance_fraction`` of the look-ahead (it has nearly reached them).
-The filters then restart from the combined estimate with uniform mode probabilities.
+direction to every one of them (it turned away from all of them); the filters then restart
+from the combined estimate with uniform mode probabilities. When instead the most probable
+one is closer than ``regenerate_distance_fraction`` of the look-ahead (the walker has nearly
+reached it), every CTRV hypothesis is pushed back out to the look-ahead along its current
+direction, keeping the filters and the mode probabilities.
 """
 
 from __future__ import annotations
@@ -116,8 +118,14 @@ class GoalTracker:
 
     # ------------------------------------------------------------------ updating
     def update(self, ids: Sequence[object], positions: np.ndarray | Sequence[Sequence[float]],
-               timestamp: float) -> None:
+               timestamp: float,
+               accelerations: np.ndarray | Sequence[Sequence[float]] | None = None) -> None:
         """Feed the positions [m] of ``ids`` observed at ``timestamp`` [s].
+
+        ``accelerations`` (n, 2) [m/s²], optional: known non-goal accelerations (the social
+        forces of obstacles, neighbours and group) that acted on each track since it was last
+        seen. They enter every mode's prediction, so the modes compete on the goal alone:
+        v' = v + a (v⁰ e_k − v) + dt f, i.e. the control becomes v⁰ e_k + (dt / a) f.
 
         New ids start tracks; known ids advance by their own time since last seen; tracks unseen
         for more than ``forget_after_s`` are dropped afterwards.
@@ -135,13 +143,17 @@ class GoalTracker:
             raise ValueError("ids must be unique within one update")
         if not np.isfinite(z).all() or not np.isfinite(timestamp):
             raise ValueError("positions and timestamp must be finite")
+        f = np.zeros_like(z) if accelerations is None else np.asarray(
+            accelerations, dtype=np.float64).reshape(-1, 2)
+        if f.shape != z.shape or not np.isfinite(f).all():
+            raise ValueError(f"accelerations must be finite with shape {z.shape}, got {f.shape}")
         if self.last_timestamp is not None and not timestamp > self.last_timestamp:
             raise ValueError(f"timestamp {timestamp} is not after the previous update's "
                              f"{self.last_timestamp}")
         known = np.array([k in self._row for k in keys], dtype=bool)
         rows = np.array([self._row[k] for k, seen in zip(keys, known, strict=True) if seen],
                         dtype=np.int64)
-        self._advance(rows, z[known], timestamp)
+        self._advance(rows, z[known], f[known], timestamp)
         self._add_tracks([k for k, seen in zip(keys, known, strict=True) if not seen],
                          z[~known], timestamp)
         self.last_timestamp = float(timestamp)
@@ -168,7 +180,7 @@ class GoalTracker:
         cfg = self.config
         return np.diag([cfg.position_std_m**2] * 2 + [cfg.initial_speed_std_mps**2] * 2)
 
-    def _advance(self, rows: np.ndarray, z: np.ndarray, timestamp: float) -> None:
+    def _advance(self, rows: np.ndarray, z: np.ndarray, f: np.ndarray, timestamp: float) -> None:
         if len(rows) == 0:
             return
         dt = timestamp - self.last_time[rows]
@@ -184,12 +196,12 @@ class GoalTracker:
         later = ~second
         if later.any():
             r = rows[later]
-            self._filter(r, z[later], dt[later])
+            self._filter(r, z[later], f[later], dt[later])
         self.last_time[rows] = timestamp
         self.last_position[rows] = z
         self.n_updates[rows] += 1
 
-    def _filter(self, rows: np.ndarray, z: np.ndarray, dt: np.ndarray) -> None:
+    def _filter(self, rows: np.ndarray, z: np.ndarray, f: np.ndarray, dt: np.ndarray) -> None:
         cfg = self.config
         state = IMMState(self.x[rows], self.P[rows], self.mu[rows])
         x_hat = state.combined_mean()
@@ -198,8 +210,10 @@ class GoalTracker:
         # v⁰ the current estimated speed.
         e, _ = _unit(self.hypotheses[rows] - x_hat[:, None, :2])
         speed = np.linalg.norm(x_hat[:, 2:], axis=-1)
-        state, _ = predict_update(state, self.transition, model, speed[:, None, None] * e, z,
-                                  self.R)
+        # The known acceleration f adds dt f to v' and dt² f to x': as a control, (dt / a) f.
+        social = (dt / model.b_vel)[:, None] * f
+        control = speed[:, None, None] * e + social[:, None, :]
+        state, _ = predict_update(state, self.transition, model, control, z, self.R)
         self.x[rows], self.P[rows], self.mu[rows] = state.x, state.P, state.mu
         self._maybe_regenerate(rows)
 
@@ -217,8 +231,20 @@ class GoalTracker:
         direction, distance = _unit(to_ctrv)
         cos_best = np.einsum("nkd,nd->nk", direction, heading).max(axis=1)
         turned_away = cos_best < np.cos(cfg.regenerate_angle_rad)
-        reached = distance.min(axis=1) < cfg.regenerate_distance_fraction * cfg.look_ahead_m
-        renew = (turned_away | reached) & (speed >= cfg.min_speed_mps)
+        # "Reached" looks at the most probable CTRV hypothesis: the sharpest turns end close to
+        # a straight path, and passing them is no reason to start again.
+        likeliest = self.mu[rows, : cfg.n_hypotheses].argmax(axis=1)
+        reached = (distance[np.arange(len(rows)), likeliest]
+                   < cfg.regenerate_distance_fraction * cfg.look_ahead_m)
+        moving = speed >= cfg.min_speed_mps
+        renew = turned_away & moving
+        extend = reached & moving & ~renew
+        if extend.any():
+            # Push every CTRV hypothesis out to the look-ahead again along its current
+            # direction: the goal directions, the filters and μ all stay as they are.
+            r = rows[extend]
+            self.hypotheses[r, : cfg.n_hypotheses] = (
+                x_hat[extend, None, :2] + cfg.look_ahead_m * direction[extend])
         if not renew.any():
             return
         r = rows[renew]

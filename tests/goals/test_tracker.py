@@ -153,3 +153,30 @@ def test_bad_input_is_refused_and_changes_nothing():
     with pytest.raises(ValueError, match="x has shape"):
         GoalTracker.from_state({**before, "x": [[0.0]]})
     assert state_to_json(tracker.to_state()) == before
+
+
+def test_known_social_acceleration_is_not_mistaken_for_the_goal():
+    """A walker heading for +x while a steady sideways push of 1 m/s² deflects it: given the
+    push, e_α points much nearer the goal than without it (which follows the deflected path,
+    about 17° off; measured 10.5° with it). Fixed goal points seen from a drifting walker keep
+    it from being exact."""
+    dt, tau, speed = 0.4, 0.5, 1.3
+    push = np.array([0.0, 1.0])
+    position, velocity = np.zeros(2), np.array([speed, 0.0])
+    path = [position.copy()]
+    for _ in range(9):
+        # v' = v + (dt/τ)(v⁰ e − v) + dt f;  x' = x + v' dt
+        velocity = velocity + (dt / tau) * (speed * np.array([1.0, 0.0]) - velocity) + dt * push
+        position = position + velocity * dt
+        path.append(position.copy())
+    informed, uninformed = GoalTracker(), GoalTracker()
+    for k, point in enumerate(path):
+        informed.update(["a"], [point], k * dt, accelerations=[push])
+        uninformed.update(["a"], [point], k * dt)
+    goal_direction = np.array([1.0, 0.0])
+    informed_error = angle_deg(informed.estimate(["a"]).direction[0], goal_direction)
+    uninformed_error = angle_deg(uninformed.estimate(["a"]).direction[0], goal_direction)
+    assert uninformed_error > 15.0
+    assert informed_error < uninformed_error - 5.0
+    with pytest.raises(ValueError, match="accelerations"):
+        informed.update(["a"], [[9.0, 9.0]], 99.0, accelerations=[[math.inf, 0.0]])
