@@ -150,6 +150,13 @@ def nearest_obstacle_point(
     )
 
 
+def _not_self(pos: Tensor) -> Tensor:
+    """(A, A) bool, False on the diagonal. Built from an index comparison rather than
+    ``torch.eye``: ONNX Runtime has no boolean EyeLike."""
+    index = torch.arange(pos.shape[1], device=pos.device)
+    return index[:, None] != index[None, :]
+
+
 class PairGeometry(NamedTuple):
     """Geometry of every ordered agent pair (α, β) of a scene.
 
@@ -172,11 +179,9 @@ def pair_geometry(pos: Tensor, agent_mask: Tensor, eps: float = DEFAULT_EPS_M) -
     Args:
         pos: (S, A, 2) positions [m]; agent_mask: (S, A) bool.
     """
-    n_agents = pos.shape[1]
     offset = pos[:, :, None, :] - pos[:, None, :, :]
     direction, distance = unit_and_norm(offset, eps)
-    not_self = ~torch.eye(n_agents, dtype=torch.bool, device=pos.device)
-    valid = agent_mask[:, :, None] & agent_mask[:, None, :] & not_self[None]
+    valid = agent_mask[:, :, None] & agent_mask[:, None, :] & _not_self(pos)[None]
     return PairGeometry(offset, distance, direction, valid)
 
 
@@ -247,11 +252,9 @@ def group_geometry(pos: Tensor, agent_mask: Tensor, group_id: Tensor) -> GroupGe
         pos: (S, A, 2) positions [m]; agent_mask: (S, A) bool.
         group_id: (S, A) integer group of each agent, ``-1`` (``contract.NO_GROUP``) for none.
     """
-    n_agents = pos.shape[1]
     member = agent_mask & (group_id >= 0)
     same = member[:, :, None] & member[:, None, :] & (group_id[:, :, None] == group_id[:, None, :])
-    not_self = ~torch.eye(n_agents, dtype=torch.bool, device=pos.device)
-    others = same & not_self[None]
+    others = same & _not_self(pos)[None]
     weight_all = same.to(pos.dtype)
     weight_others = others.to(pos.dtype)
     size = weight_all.sum(-1)

@@ -1,0 +1,83 @@
+"""SFMGNet's rollout: all agents of each scene jointly, the network's total acceleration
+integrated at 0.1 s with the simulator's integrator and speed clamp, 48 internal steps
+sampled every 4th (12 positions at 0.4 s) with the five accelerations of each output step."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from sfmgnet.config import SFMGParams
+from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.nn.features import agent_features
+from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.physics.forces import Obstacles
+from sfmgnet.physics.integrate import Integrator, State
+from sfmgnet.physics.rollout import Rollout, rollout
+
+#: Outputs of the 4.8 s horizon and internal steps per output (0.4 s / 0.1 s).
+HORIZON_STEPS = 12
+STEPS_PER_OUTPUT = 4
+
+
+class WindowedNetworkAcceleration:
+    """The acceleration model :func:`~sfmgnet.physics.rollout.rollout` calls once per
+    internal step: it slides the agents' position window forward with each new state and
+    evaluates the network on it."""
+
+    def __init__(self, net: SFMGNet, window: Tensor, agent_mask: Tensor, goal: Tensor,
+                 group_id: Tensor, obstacles: Obstacles, module_mask: Tensor,
+                 params: SFMGParams, dt_s: float) -> None:
+        self.net, self.window, self.agent_mask, self.goal = net, window, agent_mask, goal
+        self.group_id, self.obstacles, self.module_mask = group_id, obstacles, module_mask
+        self.params, self.dt_s = params, dt_s
+        self._started = False
+
+    def __call__(self, state: State) -> Tensor:
+        if self._started:  # the first call sees the window's own last position
+            self.window = torch.cat([self.window[:, :, 1:], state.pos.unsqueeze(2)], dim=2)
+        self._started = True
+        features = agent_features(self.window, self.agent_mask, self.goal, self.group_id,
+                                  self.obstacles, self.params.fov_half_angle_rad, self.dt_s)
+        return self.net(features, self.module_mask)
+
+
+def network_rollout(
+    net: SFMGNet,
+    window: Tensor,
+    agent_mask: Tensor,
+    goal: Tensor,
+    group_id: Tensor,
+    obstacles: Obstacles,
+    module_mask: Tensor,
+    params: SFMGParams | None = None,
+    n_outputs: int = HORIZON_STEPS,
+    output_every: int = STEPS_PER_OUTPUT,
+    dt_s: float = SIM_STEP_S,
+    integrator: Integrator | None = None,
+) -> Rollout:
+    """Predict every agent of every scene.
+
+    The start velocity is the window's last displacement over ``dt_s``; speeds are clamped at
+    ``max_speed_factor`` × the window's mean speed (the simulator's 1.3 v⁰, with v⁰ read from
+    the observed motion).
+
+    Args:
+        window: (S, A, n, 2) observed positions at ``dt_s`` [m]; agent_mask: (S, A) bool.
+        goal: (S, A, 2) goal points [m] (e.g. the IMM's); group_id: (S, A), −1 for none.
+        module_mask: (4,) 1/0 per module (goal, obstacle, pedestrian, group).
+
+    Returns:
+        positions (S, A, 12, 2) [m], velocities (S, A, 12, 2) [m/s], forces (S, A, 12, 5, 2)
+        [m/s²] (goal, obstacle, pedestrian, group, total at the start of each 0.4 s).
+    """
+    params = params or SFMGParams()
+    velocity = (window[:, :, -1] - window[:, :, -2]) / dt_s
+    mean_speed = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1], dim=-1).mean(
+        dim=-1) / dt_s
+    model = WindowedNetworkAcceleration(net, window, agent_mask, goal, group_id, obstacles,
+                                        module_mask, params, dt_s)
+    return rollout(State(window[:, :, -1], velocity), model,
+                   max_speed=params.max_speed_factor * mean_speed, agent_mask=agent_mask,
+                   n_outputs=n_outputs, output_every=output_every, dt_s=dt_s,
+                   integrator=integrator)
