@@ -30,13 +30,33 @@ MIN_DISPLACEMENT_M = 0.5
 _HEADING_GOAL_M = 10.0
 
 
+def social_accelerations(pos: torch.Tensor, previous: torch.Tensor, mask: torch.Tensor,
+                         group_id: torch.Tensor, obstacles: Obstacles, step_s: float,
+                         params: SFMGParams) -> torch.Tensor:
+    """Obstacle + pedestrian + group accelerations of Eq. 10 from two observed snapshots, with
+    no goal: the velocity is (pos − previous) / step, the desired direction the heading and the
+    desired speed the speed.
+
+    Args:
+        pos, previous: (S, A, 2) positions now and one step before [m]; mask: (S, A) bool,
+            agents seen at both.
+
+    Returns:
+        (S, A, 2) [m/s²], zero where ``mask`` is False.
+    """
+    vel = torch.where(mask[..., None], (pos - previous) / step_s, 0.0)
+    speed = torch.linalg.vector_norm(vel, dim=-1)
+    heading = vel / speed.clamp_min(1e-9)[..., None]
+    forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
+                         obstacles, params)
+    return forces.obstacle + forces.pedestrian + forces.group
+
+
 def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | None = None
                                   ) -> np.ndarray:
-    """Obstacle + pedestrian + group accelerations at every observed step, (S, A, 8, 2).
+    """:func:`social_accelerations` at every observed step of every window, (S, A, 8, 2).
 
-    At step k each agent annotated at k − 1 and k has velocity (x_k − x_{k−1}) / step; the
-    forces of Eq. 10 are evaluated among those agents with the heading as desired direction
-    and the speed as desired speed. Step 0 (no velocity) is zero.
+    Step 0 (no velocity) is zero.
     """
     params = params or SFMGParams()
     dtype = torch.float64
@@ -50,13 +70,9 @@ def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | Non
     social = torch.zeros_like(history)
     for step in range(1, OBS_STEPS):
         mask = seen[:, :, step] & seen[:, :, step - 1]
-        pos = history[:, :, step]
-        vel = torch.where(mask[..., None], (pos - history[:, :, step - 1]) / windows.step_s, 0.0)
-        speed = torch.linalg.vector_norm(vel, dim=-1)
-        heading = vel / speed.clamp_min(1e-9)[..., None]
-        forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
-                             obstacles, params)
-        social[:, :, step] = forces.obstacle + forces.pedestrian + forces.group
+        social[:, :, step] = social_accelerations(history[:, :, step], history[:, :, step - 1],
+                                                  mask, group_id, obstacles, windows.step_s,
+                                                  params)
     return social.numpy()
 
 

@@ -72,7 +72,8 @@ def mix_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
     n, k, d = x.shape
     mean = weights @ x
     second = (P + x[..., :, None] * x[..., None, :]).reshape(n, k, d * d)
-    covariance = (weights @ second).reshape(n, -1, d, d) - mean[..., :, None] * mean[..., None, :]
+    covariance = (weights @ second).reshape(n, weights.shape[1], d, d) - (
+        mean[..., :, None] * mean[..., None, :])
     return mean, covariance
 
 

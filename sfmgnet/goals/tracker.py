@@ -285,8 +285,7 @@ class GoalTracker:
         if missing := [k for k in keys if k not in self._row]:
             raise KeyError(f"not tracked: {', '.join(missing)}")
         rows = np.array([self._row[k] for k in keys], dtype=np.int64)
-        state = IMMState(self.x[rows], self.P[rows], self.mu[rows])
-        x_hat, _ = state.combined()
+        x_hat = IMMState(self.x[rows], self.P[rows], self.mu[rows]).combined_mean()
         hypotheses = self.hypotheses[rows]
         mu = self.mu[rows]
         ready = self.n_updates[rows] >= 2

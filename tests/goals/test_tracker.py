@@ -180,3 +180,10 @@ def test_known_social_acceleration_is_not_mistaken_for_the_goal():
     assert informed_error < uninformed_error - 5.0
     with pytest.raises(ValueError, match="accelerations"):
         informed.update(["a"], [[9.0, 9.0]], 99.0, accelerations=[[math.inf, 0.0]])
+
+
+def test_empty_updates_and_estimates():
+    tracker = GoalTracker()
+    tracker.update([], np.zeros((0, 2)), 0.0)
+    estimate = tracker.estimate([])
+    assert estimate.direction.shape == (0, 2) and estimate.mode_probabilities.shape == (0, 9)

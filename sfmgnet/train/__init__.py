@@ -1,0 +1,1 @@
+"""Training SFMGNet on the synthetic crowd: samples and the staged trainer."""

@@ -1,0 +1,74 @@
+"""`sfmgnet train`: build the samples, train every stage, measure, save weights and card."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import torch
+
+import sfmgnet
+from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.nn.features import WINDOW_STEPS
+from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.sim.crowd import SyntheticCrowd
+from sfmgnet.train.samples import GOAL_DISTANCE_M, build_samples
+from sfmgnet.train.staged import PAPER_TEST_MSE, TrainConfig, evaluate_loss, train_staged
+
+logger = logging.getLogger(__name__)
+
+WEIGHTS_NAME = "sfmgnet.pt"
+CARD_NAME = "sfmgnet.train.json"
+
+
+def train_model(data: Path, out: Path, config: TrainConfig, checkpoint: Path | None,
+                progress: Callable[[Any], Any] | None = None) -> dict[str, Any]:
+    """Train on the crowd file ``data``; write ``out/sfmgnet.pt`` and its card. Returns it."""
+    started = time.perf_counter()
+    crowd = SyntheticCrowd.load(data)
+    params, goal_config = SFMGParams(**crowd.metadata["sfmg"]), GoalConfig()
+    train = build_samples(crowd, "train", goal_config, params, config.max_train_samples,
+                          config.seed)
+    dev = build_samples(crowd, "dev", goal_config, params, config.max_eval_samples,
+                        config.seed)
+    test = build_samples(crowd, "test", goal_config, params, config.max_eval_samples,
+                         config.seed)
+    built = time.perf_counter()
+    torch.manual_seed(config.seed)
+    net = SFMGNet()
+    results = train_staged(net, train, dev, config, checkpoint, progress)
+    for result in results:
+        result.test_mse = evaluate_loss(net, test, result.stage)
+    out.mkdir(parents=True, exist_ok=True)
+    weights = out / WEIGHTS_NAME
+    torch.save(net.state_dict(), weights)
+    card = {
+        "model": "sfmgnet",
+        "code_version": sfmgnet.__version__,
+        "weights_sha256": hashlib.sha256(weights.read_bytes()).hexdigest(),
+        "parameters": sum(p.numel() for p in net.parameters()),
+        "training_data": {"path": str(data), "content_sha256": crowd.metadata["content_sha256"],
+                          "seed": crowd.metadata["seed"], "runs": crowd.n_runs},
+        "samples": {"train": len(train), "dev": len(dev), "test": len(test)},
+        "train_config": asdict(config),
+        "goal_config": goal_config.to_dict(),
+        "sfmg_params": params.to_dict(),
+        "window_steps": WINDOW_STEPS,
+        "dt_s": crowd.dt_s,
+        "goal_distance_m": GOAL_DISTANCE_M,
+        "stages": {r.stage: {"epochs": r.epochs, "best_epoch": r.best_epoch,
+                             "dev_mse": r.dev_mse, "test_mse": r.test_mse,
+                             "paper_test_mse": PAPER_TEST_MSE[r.stage],
+                             "seconds": round(r.seconds, 1)} for r in results},
+        "seconds": {"samples": round(built - started, 1),
+                    "total": round(time.perf_counter() - started, 1)},
+    }
+    from sfmgnet.train.staged import write_model_card
+
+    write_model_card(out / CARD_NAME, card)
+    return card

@@ -1,0 +1,154 @@
+"""Training samples from a synthetic crowd: the network's features at every simulator step and
+the simulator's force components as targets.
+
+e_α is what the IMM estimates at inference: one GoalTracker runs online over every track of
+the split at the 0.4 s annotation step, fed the social accelerations computed from the
+observed positions (no goal), and each sample takes the latest estimate. Per-neighbour targets
+of net3_1..net3_9 are recomputed from the recorded states with the simulator's own pair
+formula, gathered in the features' neighbour order.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.contract import ANNOTATION_STEP_S, FORCE_COMPONENTS
+from sfmgnet.evaluate.goals import social_accelerations
+from sfmgnet.goals.tracker import GoalTracker
+from sfmgnet.nn.features import NEIGHBOUR_SLOTS, WINDOW_STEPS, AgentFeatures, agent_features
+from sfmgnet.physics.forces import Obstacles, desired_direction, pedestrian_repulsion_pairs
+from sfmgnet.physics.geometry import pair_geometry
+from sfmgnet.sim.crowd import SyntheticCrowd
+
+logger = logging.getLogger(__name__)
+
+#: The goal point handed to the network lies this far along e_α [m] (as at inference).
+GOAL_DISTANCE_M = 10.0
+#: Order of the target components on their axis: the four modules, then the total.
+TARGETS = ("goal", "obstacle", "pedestrian", "group", "total")
+
+
+@dataclass(frozen=True)
+class Samples:
+    """N training samples, stored as one scene of N agents so the modules run on them as is.
+
+    Attributes:
+        features: AgentFeatures with leading dims (1, N).
+        targets: (1, N, 5, 2) goal, obstacle, pedestrian, group, total [m/s²].
+        neighbour_targets: (1, N, K, 2) force of each neighbour slot [m/s²].
+    """
+
+    features: AgentFeatures
+    targets: Tensor
+    neighbour_targets: Tensor
+
+    def __len__(self) -> int:
+        return self.targets.shape[1]
+
+    def take(self, index: Tensor) -> Samples:
+        """The samples ``index`` (1-d) as a new Samples."""
+        return Samples(
+            AgentFeatures(*(field[:, index] for field in self.features)),
+            self.targets[:, index],
+            self.neighbour_targets[:, index],
+        )
+
+
+def imm_directions(crowd: SyntheticCrowd, runs: np.ndarray, config: GoalConfig,
+                   params: SFMGParams) -> np.ndarray:
+    """e_α of every agent at every annotation step, as an online IMM sees it.
+
+    Returns:
+        (R, T_annotation, A, 2); zero where the track is not (yet) estimated.
+    """
+    stride = round(ANNOTATION_STEP_S / crowd.dt_s)
+    position = crowd.position[runs, ::stride]
+    active = crowd.active[runs, ::stride]
+    n_runs, n_steps, n_agents, _ = position.shape
+    obstacles = Obstacles(torch.as_tensor(crowd.segments[runs], dtype=torch.float64),
+                          torch.as_tensor(crowd.segment_mask[runs]),
+                          torch.as_tensor(crowd.circles[runs], dtype=torch.float64),
+                          torch.as_tensor(crowd.circle_mask[runs]))
+    group_id = torch.as_tensor(crowd.group_id[runs])
+    ids = np.array([f"{r}:{a}" for r in range(n_runs) for a in range(n_agents)]).reshape(
+        n_runs, n_agents)
+    tracker = GoalTracker(config)
+    directions = np.zeros((n_runs, n_steps, n_agents, 2))
+    force = np.zeros((n_runs, n_agents, 2))
+    for step in range(n_steps):
+        seen = active[:, step]
+        tracker.update(ids[seen].tolist(), position[:, step][seen], step * ANNOTATION_STEP_S,
+                       force[seen])
+        estimate = tracker.estimate(ids[seen].tolist())
+        directions[:, step][seen] = estimate.direction
+        if step > 0:
+            both = torch.as_tensor(seen & active[:, step - 1])
+            force = social_accelerations(
+                torch.as_tensor(position[:, step], dtype=torch.float64),
+                torch.as_tensor(position[:, step - 1], dtype=torch.float64), both, group_id,
+                obstacles, ANNOTATION_STEP_S, params).numpy()
+    return directions
+
+
+def build_samples(crowd: SyntheticCrowd, split: str, goal_config: GoalConfig,
+                  params: SFMGParams, max_samples: int | None = None, seed: int = 0) -> Samples:
+    """Samples of every agent with a full observation window at every step of ``split``.
+
+    Args:
+        max_samples: keep at most this many, drawn at random with ``seed``.
+    """
+    runs = crowd.runs_in(split)
+    stride = round(ANNOTATION_STEP_S / crowd.dt_s)
+    directions = imm_directions(crowd, runs, goal_config, params)
+    dtype = torch.float32
+    position = torch.as_tensor(crowd.position[runs])
+    active = torch.as_tensor(crowd.active[runs])
+    goal_true = torch.as_tensor(crowd.goal[runs])
+    group_id = torch.as_tensor(crowd.group_id[runs])
+    obstacles = Obstacles(torch.as_tensor(crowd.segments[runs]),
+                          torch.as_tensor(crowd.segment_mask[runs]),
+                          torch.as_tensor(crowd.circles[runs]),
+                          torch.as_tensor(crowd.circle_mask[runs]))
+    component = {name: FORCE_COMPONENTS.index(name) for name in TARGETS[:4]}
+    parts: list[tuple[AgentFeatures, Tensor, Tensor]] = []
+    for t in range(WINDOW_STEPS - 1, position.shape[1]):
+        mask = active[:, t]
+        full = active[:, t - WINDOW_STEPS + 1:t + 1].all(dim=1) & mask
+        if not full.any():
+            continue
+        window = position[:, t - WINDOW_STEPS + 1:t + 1].permute(0, 2, 1, 3)
+        pos = window[:, :, -1]
+        e_alpha = torch.as_tensor(directions[:, t // stride], dtype=dtype)
+        features = agent_features(window, mask, pos + GOAL_DISTANCE_M * e_alpha, group_id,
+                                  obstacles, params.fov_half_angle_rad, crowd.dt_s)
+        forces = torch.as_tensor(crowd.forces[runs, t])
+        targets = torch.stack([forces[:, :, component[n]] for n in TARGETS[:4]]
+                              + [torch.as_tensor(crowd.total[runs, t])], dim=2)
+        pairs = pair_geometry(pos, mask)
+        heading = desired_direction(pos, goal_true, params.distance_eps_m)
+        per_pair = pedestrian_repulsion_pairs(pairs, heading, params.V0, params.sigma,
+                                              params.lambda_)
+        per_slot = torch.gather(per_pair, 2, features.neighbour_index.unsqueeze(-1).expand(
+            -1, -1, -1, 2))
+        per_slot = torch.where(features.neighbour_valid.unsqueeze(-1), per_slot,
+                               torch.zeros_like(per_slot))
+        parts.append((AgentFeatures(*(field[full] for field in features)), targets[full],
+                      per_slot[full]))
+    features = AgentFeatures(*(torch.cat([p[0][i] for p in parts])[None]
+                               for i in range(len(AgentFeatures._fields))))
+    samples = Samples(features, torch.cat([p[1] for p in parts])[None],
+                      torch.cat([p[2] for p in parts])[None])
+    if max_samples is not None and len(samples) > max_samples:
+        generator = torch.Generator().manual_seed(seed)
+        samples = samples.take(torch.randperm(len(samples), generator=generator)[:max_samples])
+    logger.info("%s: %d samples from %d runs", split, len(samples), len(runs))
+    return samples
+
+
+__all__ = ["NEIGHBOUR_SLOTS", "TARGETS", "Samples", "build_samples", "imm_directions"]
