@@ -135,10 +135,18 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from sfmgnet.evaluate.windows import scene_windows
 
     root = _data_root(args)
-    known = baseline_predictors()
+    known: dict[str, object] = dict(baseline_predictors())
+    if any(name.startswith("sfmgnet") for name in args.predictors):
+        from sfmgnet.evaluate.network_predictor import network_predictors
+
+        try:
+            known.update(network_predictors(args.model))
+        except (FileNotFoundError, ValueError) as error:
+            raise CommandError(str(error)) from error
     if unknown := [name for name in args.predictors if name not in known]:
         raise CommandError(f"--predictors: unknown {', '.join(unknown)}; known: "
-                           f"{', '.join(known)}")
+                           f"{', '.join(known)}, sfmgnet, sfmgnet-att, sfmgnet-abr, "
+                           "sfmgnet-abrpr")
     scenes, unavailable = {}, []
     for name in args.scenes:
         try:
@@ -237,6 +245,41 @@ def cmd_plot_scene(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
+def cmd_train(args: argparse.Namespace) -> None:
+    """Staged training of SFMGNet on a synthetic crowd."""
+    try:
+        from tqdm import tqdm
+
+        from sfmgnet.train.run import train_model
+        from sfmgnet.train.staged import TrainConfig
+    except ImportError as error:
+        raise CommandError(f"train needs the 'train' extra ({error.name} is missing)") from error
+    if not Path(args.data).is_file():
+        raise CommandError(f"--data: no such file: {args.data} (make one with `sfmgnet "
+                           "simulate`)")
+    config = TrainConfig(batch_size=args.batch_size, max_epochs=args.max_epochs,
+                         seed=args.seed, max_train_samples=args.max_train_samples)
+    checkpoint = args.checkpoint
+    if checkpoint.exists() and not args.resume:
+        checkpoint.unlink()
+    checkpoint.parent.mkdir(parents=True, exist_ok=True)
+
+    def progress(batches: Sequence[int]) -> object:
+        return tqdm(batches, unit="batch", leave=False, disable=args.quiet)
+
+    try:
+        card = train_model(args.data, args.out, config, checkpoint, progress)
+    except ValueError as error:
+        raise CommandError(str(error)) from error
+    print(f"wrote {args.out}/sfmgnet.pt ({card['parameters']} parameters) and its card")
+    print("| module | epochs | dev MSE | test MSE | paper's test MSE |")
+    print("|---|---|---|---|---|")
+    for stage, row in card["stages"].items():
+        print(f"| {stage} | {row['epochs']} | {row['dev_mse']:.4f} | {row['test_mse']:.4f} | "
+              f"{row['paper_test_mse']:.4f} |")
+    print(f"time: {card['seconds']['total']:.0f} s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sfmgnet",
@@ -291,8 +334,32 @@ def build_parser() -> argparse.ArgumentParser:
                           help="comma-separated scene names (eth, hotel, zara01, zara02, univ)")
     evaluate.add_argument("--predictors", type=_name_list, default=["cv", "cv3", "sfmg"],
                           help="comma-separated predictor names")
+    evaluate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
+                          help="SFMGNet weights for the sfmgnet* predictors")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
+
+    train = commands.add_parser(
+        "train", help="train SFMGNet on a synthetic crowd (staged)",
+        description="Each module alone against its simulator force (Adam 1e-3, batch 16), "
+                    "then the recombination against the total acceleration (Adam 0.1); epochs "
+                    "chosen on the dev split. Resumable with --resume.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    train.add_argument("--data", type=Path, default=Path("data/synthetic.npz"),
+                       help="synthetic crowd file")
+    train.add_argument("--out", type=Path, default=Path("models"),
+                       help="folder for sfmgnet.pt and its card")
+    train.add_argument("--checkpoint", type=Path, default=Path("runs/train.ckpt"),
+                       help="checkpoint written after every epoch")
+    train.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    train.add_argument("--batch-size", type=_positive_int, default=16)
+    train.add_argument("--max-epochs", type=_positive_int, default=6,
+                       help="upper bound per stage (early stopping on dev)")
+    train.add_argument("--max-train-samples", type=_positive_int, default=200_000)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--quiet", action="store_true", help="no progress bars")
+    train.set_defaults(handler=cmd_train)
 
     goals = commands.add_parser(
         "goals-eval", help="how well the IMM estimates the goal direction",

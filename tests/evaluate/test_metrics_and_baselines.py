@@ -108,3 +108,28 @@ def test_plot_scene_cli(data_root, tmp_path, capsys):
     assert main(["plot-scene", "--data-root", str(data_root), "--scene", "univ",
                  "--recording", "students02", "--frames", "1:2"]) == 1
     assert "no recording 'students02'" in capsys.readouterr().err
+
+
+def test_network_predictor_runs_through_the_harness(tmp_path):
+    import torch
+
+    from sfmgnet.evaluate.network_predictor import load_network, network_predictors
+    from sfmgnet.nn.modules import SFMGNet
+
+    torch.manual_seed(0)
+    path = tmp_path / "sfmgnet.pt"
+    torch.save(SFMGNet().state_dict(), path)
+    predictors = network_predictors(path)
+    assert set(predictors) == {"sfmgnet", "sfmgnet-att", "sfmgnet-abr", "sfmgnet-abrpr"}
+    windows = build_windows(straight_line_recording(n_agents=3), "line")
+    prediction = predictors["sfmgnet-att"].predict(windows)
+    assert prediction.positions.shape == (windows.n_scenes, 3, 12, 2)
+    assert np.isfinite(prediction.positions).all()
+    assert not prediction.forces[..., 1:4, :].any()  # att: the goal module alone
+    results = evaluate({"line": windows}, [predictors["sfmgnet"]])
+    assert results["scenes"]["line"]["sfmgnet"]["windows"] == windows.n_windows
+    with pytest.raises(FileNotFoundError, match="--model"):
+        load_network(tmp_path / "missing.pt")
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="does not hold SFMGNet weights"):
+        load_network(tmp_path / "other.pt")
