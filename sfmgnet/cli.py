@@ -148,12 +148,31 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
                            f"{', '.join(known)}, sfmgnet, sfmgnet-att, sfmgnet-abr, "
                            "sfmgnet-abrpr")
     scenes, unavailable = {}, []
-    for name in args.scenes:
+    for name in [n for n in args.scenes if n != "none"]:
         try:
             scenes[name] = scene_windows(load_scene(root, name))
         except SceneUnavailableError as error:
             logger.warning("%s", error)
             unavailable.append(name)
+    if args.synthetic is not None:
+        from dataclasses import replace
+
+        import numpy as np
+
+        from sfmgnet.evaluate.goals import synthetic_windows
+        from sfmgnet.sim.crowd import SyntheticCrowd
+
+        try:
+            crowd = SyntheticCrowd.load(args.synthetic)
+        except (OSError, ValueError) as error:
+            raise CommandError(f"--synthetic: {error}") from error
+        windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
+        scenes[f"synthetic-{args.split}"] = windows
+        # The same windows with 5 cm of Gaussian noise on the observed positions (seeded).
+        noise = np.random.default_rng(0).normal(0.0, 0.05, windows.history.shape)
+        scenes[f"synthetic-{args.split}+noise5cm"] = replace(
+            windows, history=np.where(windows.history_mask[..., None], windows.history + noise,
+                                      0.0))
     if not scenes:
         raise CommandError(f"--scenes: none of {', '.join(args.scenes)} is available under "
                            f"{root}")
@@ -258,7 +277,8 @@ def cmd_train(args: argparse.Namespace) -> None:
         raise CommandError(f"--data: no such file: {args.data} (make one with `sfmgnet "
                            "simulate`)")
     config = TrainConfig(batch_size=args.batch_size, max_epochs=args.max_epochs,
-                         seed=args.seed, max_train_samples=args.max_train_samples)
+                         seed=args.seed, max_train_samples=args.max_train_samples,
+                         annotation_noise_m=args.annotation_noise)
     checkpoint = args.checkpoint
     if checkpoint.exists() and not args.resume:
         checkpoint.unlink()
@@ -331,9 +351,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--data-root", type=Path, default=None, help=data_root_help)
     evaluate.add_argument("--scenes", type=_name_list, default=["eth", "zara01", "univ"],
-                          help="comma-separated scene names (eth, hotel, zara01, zara02, univ)")
+                          help="comma-separated scene names (eth, hotel, zara01, zara02, univ; "
+                               "'none' for only --synthetic)")
     evaluate.add_argument("--predictors", type=_name_list, default=["cv", "cv3", "sfmg"],
                           help="comma-separated predictor names")
+    evaluate.add_argument("--synthetic", type=Path, default=None,
+                          help="also evaluate on a split of this synthetic crowd (clean, and "
+                               "with 5 cm position noise)")
+    evaluate.add_argument("--split", choices=("train", "dev", "test"), default="dev",
+                          help="split of --synthetic")
     evaluate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
                           help="SFMGNet weights for the sfmgnet* predictors")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
@@ -358,6 +384,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="upper bound per stage (early stopping on dev)")
     train.add_argument("--max-train-samples", type=_positive_int, default=200_000)
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--annotation-noise", type=_non_negative_float, default=None,
+                       help="make windows as at inference: 0.4 s samples with this position "
+                            "noise std [m], interpolated to 0.1 s (default: the simulator's "
+                            "exact 0.1 s positions)")
     train.add_argument("--quiet", action="store_true", help="no progress bars")
     train.set_defaults(handler=cmd_train)
 

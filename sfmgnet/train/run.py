@@ -32,12 +32,11 @@ def train_model(data: Path, out: Path, config: TrainConfig, checkpoint: Path | N
     started = time.perf_counter()
     crowd = SyntheticCrowd.load(data)
     params, goal_config = SFMGParams(**crowd.metadata["sfmg"]), GoalConfig()
-    train = build_samples(crowd, "train", goal_config, params, config.max_train_samples,
-                          config.seed)
-    dev = build_samples(crowd, "dev", goal_config, params, config.max_eval_samples,
-                        config.seed)
-    test = build_samples(crowd, "test", goal_config, params, config.max_eval_samples,
-                         config.seed)
+    train, dev, test = (
+        build_samples(crowd, split, goal_config, params,
+                      config.max_train_samples if split == "train" else config.max_eval_samples,
+                      config.seed, config.annotation_noise_m)
+        for split in ("train", "dev", "test"))
     built = time.perf_counter()
     torch.manual_seed(config.seed)
     net = SFMGNet()

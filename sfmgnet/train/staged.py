@@ -43,6 +43,9 @@ class TrainConfig:
             a stage stops.
         seed: torch seed of initialisation and shuffling.
         max_train_samples, max_eval_samples: caps on the samples drawn from the splits.
+        annotation_noise_m: windows made as at inference, from 0.4 s samples with this much
+            Gaussian noise [m] (see ``build_samples``); None: the simulator's exact 0.1 s
+            positions.
     """
 
     batch_size: int = 16
@@ -53,6 +56,7 @@ class TrainConfig:
     seed: int = 0
     max_train_samples: int | None = 200_000
     max_eval_samples: int | None = 50_000
+    annotation_noise_m: float | None = None
     stages: tuple[str, ...] = field(default=STAGES)
 
 

@@ -83,3 +83,20 @@ def test_train_cli_writes_weights_and_card(crowd, tmp_path, capsys):
     assert set(card["stages"]) == set(STAGES)
     assert all(np.isfinite(row["test_mse"]) for row in card["stages"].values())
     assert (out / "sfmgnet.pt").stat().st_size < 200_000
+
+
+def test_annotation_windows_are_made_as_at_inference(crowd):
+    crowd, _ = crowd
+    exact = build_samples(crowd, "dev", GoalConfig(), SFMGParams())
+    clean = build_samples(crowd, "dev", GoalConfig(), SFMGParams(), annotation_noise_m=0.0)
+    noisy = build_samples(crowd, "dev", GoalConfig(), SFMGParams(), annotation_noise_m=0.05)
+    # Every phase of the 0.4 s grid is used, so about as many samples as exact windows.
+    assert 0.8 * len(exact) < len(clean) <= len(exact)
+    assert len(noisy) == len(clean)
+    # Interpolating exact 0.4 s samples keeps the speeds; 5 cm of noise inflates them (by
+    # about 2%: speed noise of 0.05·√2/0.4 m/s adds in quadrature).
+    exact_speed = exact.features.speeds.mean()
+    assert abs(clean.features.speeds.mean() - exact_speed) < 0.03 * exact_speed
+    assert noisy.features.speeds.mean() > 1.01 * clean.features.speeds.mean()
+    # The targets are the simulator's, whatever the window.
+    torch.testing.assert_close(noisy.targets, clean.targets)
