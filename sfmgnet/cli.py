@@ -125,6 +125,22 @@ def _data_root(args: argparse.Namespace) -> Path:
         raise CommandError(str(error)) from error
 
 
+def _synthetic_windows(args: argparse.Namespace) -> tuple[object, object]:
+    """Protocol windows of ``args.split`` of the crowd ``args.synthetic``, exact and with 5 cm
+    of position noise on the observed steps (the simulator's positions are exact; trackers
+    see noise)."""
+    from sfmgnet.evaluate.goals import synthetic_windows
+    from sfmgnet.evaluate.windows import with_position_noise
+    from sfmgnet.sim.crowd import SyntheticCrowd
+
+    try:
+        crowd = SyntheticCrowd.load(args.synthetic)
+    except (OSError, ValueError) as error:
+        raise CommandError(f"--synthetic: {error}") from error
+    windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
+    return windows, with_position_noise(windows, 0.05, seed=0)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> None:
     """Run predictors over real scenes under the 8/12 protocol and print the table."""
     import json
@@ -155,27 +171,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             logger.warning("%s", error)
             unavailable.append(name)
     if args.synthetic is not None:
-        from dataclasses import replace
-
-        import numpy as np
-
-        from sfmgnet.evaluate.goals import synthetic_windows
-        from sfmgnet.sim.crowd import SyntheticCrowd
-
-        try:
-            crowd = SyntheticCrowd.load(args.synthetic)
-        except (OSError, ValueError) as error:
-            raise CommandError(f"--synthetic: {error}") from error
-        windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
-        scenes[f"synthetic-{args.split}"] = windows
-        # The same windows with 5 cm of Gaussian noise on the observed positions (seeded).
-        noise = np.random.default_rng(0).normal(0.0, 0.05, windows.history.shape)
-        scenes[f"synthetic-{args.split}+noise5cm"] = replace(
-            windows, history=np.where(windows.history_mask[..., None], windows.history + noise,
-                                      0.0))
+        clean, noisy = _synthetic_windows(args)
+        scenes[f"synthetic-{args.split}"] = clean
+        scenes[f"synthetic-{args.split}+noise5cm"] = noisy
     if not scenes:
-        raise CommandError(f"--scenes: none of {', '.join(args.scenes)} is available under "
-                           f"{root}")
+        wanted = [n for n in args.scenes if n != "none"]
+        raise CommandError(f"--scenes: none of {', '.join(wanted)} is available under {root}"
+                           if wanted else "nothing to evaluate: give --scenes and/or "
+                           "--synthetic")
     results = evaluate(scenes, [known[name] for name in args.predictors])
     results["unavailable"] = unavailable
     print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
@@ -194,13 +197,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 def cmd_goals_eval(args: argparse.Namespace) -> None:
     """Angular error of the goal direction e_α: the IMM against the last heading."""
     import json
-    from dataclasses import replace
-
-    import numpy as np
 
     from sfmgnet.config import GoalConfig
     from sfmgnet.data import SceneUnavailableError, load_scene
-    from sfmgnet.evaluate.goals import scene_goal_errors, synthetic_windows
+    from sfmgnet.evaluate.goals import scene_goal_errors
     from sfmgnet.evaluate.windows import scene_windows
 
     config = GoalConfig()
@@ -217,19 +217,8 @@ def cmd_goals_eval(args: argparse.Namespace) -> None:
                 continue
             scenes[name] = scene_goal_errors(windows, config)
     if args.synthetic is not None:
-        try:
-            from sfmgnet.sim.crowd import SyntheticCrowd
-
-            crowd = SyntheticCrowd.load(args.synthetic)
-        except (OSError, ValueError) as error:
-            raise CommandError(f"--synthetic: {error}") from error
-        windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
-        scenes["synthetic"] = scene_goal_errors(windows, config)
-        # The simulator's positions are exact; trackers see noise. The same windows with 5 cm
-        # of Gaussian position noise on the observed steps (seeded), labelled as such.
-        noise = np.random.default_rng(0).normal(0.0, 0.05, windows.history.shape)
-        noisy = replace(windows, history=np.where(windows.history_mask[..., None],
-                                                  windows.history + noise, 0.0))
+        clean, noisy = _synthetic_windows(args)
+        scenes["synthetic"] = scene_goal_errors(clean, config)
         scenes["synthetic+noise5cm"] = scene_goal_errors(noisy, config)
     if not scenes:
         raise CommandError("nothing to evaluate: give --scenes and/or --synthetic")

@@ -9,7 +9,7 @@ target mask, so a predictor sees each scene once and a whole recording is one ca
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -191,3 +191,11 @@ def concatenate(batches: list[WindowBatch], scene: str) -> WindowBatch:
 def scene_windows(scene: Scene) -> WindowBatch:
     """Every window of every recording of ``scene``, as one batch."""
     return concatenate([build_windows(r, scene.name) for r in scene.recordings], scene.name)
+
+
+def with_position_noise(windows: WindowBatch, std_m: float, seed: int = 0) -> WindowBatch:
+    """The same windows with Gaussian noise of ``std_m`` [m] on every observed position
+    (seeded); the futures stay exact."""
+    noise = np.random.default_rng(seed).normal(0.0, std_m, windows.history.shape)
+    noisy = np.where(windows.history_mask[..., None], windows.history + noise, 0.0)
+    return replace(windows, history=noisy)
