@@ -237,6 +237,55 @@ def cmd_goals_eval(args: argparse.Namespace) -> None:
         print(f"wrote {args.json}")
 
 
+def cmd_plot_case(args: argparse.Namespace) -> None:
+    """The paper's case study: real, predicted and SFMG-simulated trajectories, and one
+    pedestrian's forces over time."""
+    import numpy as np
+
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.network_predictor import network_predictors
+    from sfmgnet.evaluate.predictors import SFMGBaseline
+    from sfmgnet.evaluate.windows import OBS_STEPS, scene_windows
+    from sfmgnet.plots import plot_case
+
+    root = _data_root(args)
+    try:
+        windows = scene_windows(load_scene(root, args.scene))
+        predictor = network_predictors(args.model)["sfmgnet"]
+    except (SceneUnavailableError, FileNotFoundError, ValueError) as error:
+        raise CommandError(str(error)) from error
+    first, last = args.frames
+    stride = np.diff(np.unique(windows.start_frame)).min() if windows.n_scenes > 1 else 1
+    now = windows.start_frame + (OBS_STEPS - 1) * stride
+    inside = np.flatnonzero((windows.start_frame >= first) & (now <= last))
+    if not len(inside):
+        raise CommandError(f"--frames: no window of {args.scene} observed within "
+                           f"{first}..{last}")
+    # The scene holding the most of the listed pedestrians (the earliest on a tie).
+    present = np.isin(windows.agent_id[inside], args.ids) & windows.agent_mask[inside]
+    chosen = inside[int(np.argmax(present.sum(axis=1)))]
+    batch = windows.select(np.array([chosen]))
+    try:
+        figures = plot_case(batch, 0, args.ids, args.focus, predictor.predict(batch),
+                            SFMGBaseline().predict(batch), args.out, args.out_forces)
+    except ValueError as error:
+        raise CommandError(str(error)) from error
+    print(f"scene observed from frame {batch.start_frame[0]}; wrote {figures[0]} and "
+          f"{figures[1]}")
+
+
+def _id_range(text: str) -> list[int]:
+    ids: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.partition("-")
+            ids.extend(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected ids like 84-91 or 84,85, got {text!r}"
+                                         ) from None
+    return ids
+
+
 def cmd_plot_scene(args: argparse.Namespace) -> None:
     """Draw a stretch of a real recording with its obstacles, destinations and groups."""
     from sfmgnet.data import SceneUnavailableError, load_scene
@@ -265,9 +314,17 @@ def cmd_train(args: argparse.Namespace) -> None:
     if not Path(args.data).is_file():
         raise CommandError(f"--data: no such file: {args.data} (make one with `sfmgnet "
                            "simulate`)")
+    from sfmgnet.train.staged import STAGES
+
+    if unknown := [s for s in args.stages if s not in STAGES]:
+        raise CommandError(f"--stages: unknown {', '.join(unknown)}; stages: "
+                           f"{', '.join(STAGES)}")
+    if args.init is not None and not args.init.is_file():
+        raise CommandError(f"--init: no such file: {args.init}")
     config = TrainConfig(batch_size=args.batch_size, max_epochs=args.max_epochs,
                          seed=args.seed, max_train_samples=args.max_train_samples,
-                         annotation_noise_m=args.annotation_noise)
+                         annotation_noise_m=args.annotation_noise,
+                         recombination_lr=args.recombination_lr, stages=tuple(args.stages))
     checkpoint = args.checkpoint
     if checkpoint.exists() and not args.resume:
         checkpoint.unlink()
@@ -277,7 +334,7 @@ def cmd_train(args: argparse.Namespace) -> None:
         return tqdm(batches, unit="batch", leave=False, disable=args.quiet)
 
     try:
-        card = train_model(args.data, args.out, config, checkpoint, progress)
+        card = train_model(args.data, args.out, config, checkpoint, progress, args.init)
     except ValueError as error:
         raise CommandError(str(error)) from error
     print(f"wrote {args.out}/sfmgnet.pt ({card['parameters']} parameters) and its card")
@@ -377,6 +434,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="make windows as at inference: 0.4 s samples with this position "
                             "noise std [m], interpolated to 0.1 s (default: the simulator's "
                             "exact 0.1 s positions)")
+    train.add_argument("--recombination-lr", type=_positive_float, default=1e-3,
+                       help="Adam learning rate of the recombination (the paper: 0.1)")
+    train.add_argument("--stages", type=_name_list,
+                       default=["goal", "obstacle", "pedestrian", "group", "recombination"],
+                       help="stages to train, in order")
+    train.add_argument("--init", type=Path, default=None,
+                       help="start from these weights; the --stages are re-initialised")
     train.add_argument("--quiet", action="store_true", help="no progress bars")
     train.set_defaults(handler=cmd_train)
 
@@ -396,6 +460,26 @@ def build_parser() -> argparse.ArgumentParser:
                        help="split of the synthetic crowd")
     goals.add_argument("--json", type=Path, default=None, help="write the results here")
     goals.set_defaults(handler=cmd_goals_eval)
+
+    case = commands.add_parser(
+        "plot-case", help="the paper's case study: trajectories and one pedestrian's forces",
+        description="Real, SFMGNet-predicted and SFMG-simulated trajectories of the listed "
+                    "pedestrians from the window (observed inside --frames) that holds most "
+                    "of them, and the four forces and total on --focus over the 12 predicted "
+                    "steps, predicted beside simulated.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    case.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    case.add_argument("--scene", default="eth")
+    case.add_argument("--frames", type=_frame_range, default=(4630, 4880),
+                      help="FIRST:LAST frames the observation must lie in")
+    case.add_argument("--ids", type=_id_range, default=list(range(84, 92)),
+                      help="pedestrians to draw, e.g. 84-91")
+    case.add_argument("--focus", type=int, default=85, help="pedestrian whose forces to draw")
+    case.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    case.add_argument("--out", type=Path, default=Path("case_trajectories.png"))
+    case.add_argument("--out-forces", type=Path, default=Path("case_forces.png"))
+    case.set_defaults(handler=cmd_plot_case)
 
     plot_scene = commands.add_parser(
         "plot-scene", help="draw a stretch of a real scene over its reference image",

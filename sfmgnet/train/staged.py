@@ -1,8 +1,10 @@
 """Staged training (paper section 5.1): each module alone against its simulator force, then
 the recombination against the total acceleration with the modules frozen.
 
-Adam, learning rate 1e-3 and batch 16 for the modules (the paper's), 0.1 for the
-recombination (the paper's); the epoch count of each stage is chosen on the dev split (best dev
+Adam, learning rate 1e-3 and batch 16 for the modules (the paper's). The paper trains the
+recombination at 0.1; in our first run that killed all 32 of its ReLU units (its output became a
+constant, so the rollout ignored every module), so the default here is 1e-3 as well. The epoch
+count of each stage is chosen on the dev split (best dev
 loss kept, stop after ``patience`` epochs without improvement). Every stage checkpoints after
 each epoch, so a run can be resumed.
 """
@@ -38,7 +40,8 @@ class TrainConfig:
     """Attributes:
         batch_size: samples per step (the paper: 16).
         module_lr: Adam learning rate of the modules (the paper: 1e-3).
-        recombination_lr: Adam learning rate of the recombination (the paper: 0.1).
+        recombination_lr: Adam learning rate of the recombination (the paper: 0.1, which left
+            every ReLU unit dead in our run; default 1e-3).
         max_epochs: upper bound per stage; patience: epochs without dev improvement before
             a stage stops.
         seed: torch seed of initialisation and shuffling.
@@ -50,7 +53,7 @@ class TrainConfig:
 
     batch_size: int = 16
     module_lr: float = 1e-3
-    recombination_lr: float = 0.1
+    recombination_lr: float = 1e-3
     max_epochs: int = 6
     patience: int = 2
     seed: int = 0

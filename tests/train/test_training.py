@@ -58,6 +58,11 @@ def test_every_stage_learns_and_training_resumes(crowd, tmp_path):
             assert result.dev_mse <= before["group"], result
         else:
             assert result.dev_mse < 0.9 * before[result.stage], result
+    # The recombination must stay alive (at the paper's lr 0.1 every ReLU unit died and its
+    # output became a constant).
+    with torch.no_grad():
+        hidden = torch.relu(net.recombination.hidden(torch.randn(2000, 2)))
+    assert (hidden > 0).any(dim=0).sum() >= 4
     # A finished checkpoint resumes to the same network without training again.
     again = SFMGNet()
     resumed = train_staged(again, train, dev, TrainConfig(max_epochs=3, batch_size=16),
@@ -100,3 +105,28 @@ def test_annotation_windows_are_made_as_at_inference(crowd):
     assert noisy.features.speeds.mean() > 1.01 * clean.features.speeds.mean()
     # The targets are the simulator's, whatever the window.
     torch.testing.assert_close(noisy.targets, clean.targets)
+
+
+def test_retraining_one_stage_from_given_weights(crowd, tmp_path, capsys):
+    _, path = crowd
+    first = tmp_path / "first"
+    assert main(["train", "--data", str(path), "--out", str(first), "--checkpoint",
+                 str(tmp_path / "a.ckpt"), "--max-epochs", "1", "--max-train-samples", "3000",
+                 "--batch-size", "64", "--quiet"]) == 0
+    again = tmp_path / "again"
+    assert main(["train", "--data", str(path), "--out", str(again), "--checkpoint",
+                 str(tmp_path / "b.ckpt"), "--max-epochs", "1", "--max-train-samples", "3000",
+                 "--batch-size", "64", "--quiet", "--init", str(first / "sfmgnet.pt"),
+                 "--stages", "recombination"]) == 0
+    import json
+
+    a = torch.load(first / "sfmgnet.pt", weights_only=True)
+    b = torch.load(again / "sfmgnet.pt", weights_only=True)
+    for name in a:
+        same = torch.equal(a[name], b[name])
+        assert same != name.startswith("recombination."), name
+    card = json.loads((again / "sfmgnet.train.json").read_text())
+    assert card["stages"]["goal"]["from"] == str(first / "sfmgnet.pt")
+    assert "from" not in card["stages"]["recombination"]
+    assert main(["train", "--data", str(path), "--stages", "dreaming"]) == 1
+    assert "--stages: unknown dreaming" in capsys.readouterr().err
