@@ -13,6 +13,8 @@ import numpy as np
 from sfmgnet.contract import NO_GROUP
 from sfmgnet.data.base import Recording
 from sfmgnet.data.opentraj import world_to_pixels
+from sfmgnet.evaluate.predictors import Prediction
+from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.sim.crowd import SPLIT_NAMES, SyntheticCrowd
 
 logger = logging.getLogger(__name__)
@@ -157,3 +159,79 @@ def plot_scene(recording: Recording, first_frame: int, last_frame: int, out: str
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_case(windows: WindowBatch, scene_index: int, ids: list[int], focus_id: int,
+              predicted: Prediction, simulated: Prediction, out_trajectories: str | Path,
+              out_forces: str | Path) -> tuple[Path, Path]:
+    """The paper's case study (sections 5.4–5.5) for one scene of a batch.
+
+    Figure 1: observed, real future, predicted (SFMGNet, dashed) and SFMG-simulated (dotted)
+    trajectories of ``ids``, with the scene's obstacles, in world metres. Figure 2: the four
+    forces and the total acting on ``focus_id`` over the 12 predicted steps, predicted beside
+    simulated, x and y components.
+
+    Raises:
+        ValueError: ``focus_id`` is not in the scene.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sfmgnet.contract import PREDICTED_FORCES
+
+    s = scene_index
+    slots = {int(a): k for k, a in enumerate(windows.agent_id[s]) if windows.agent_mask[s, k]}
+    if focus_id not in slots:
+        raise ValueError(f"--focus: pedestrian {focus_id} is not in the chosen scene "
+                         f"(it has {sorted(slots)})")
+    shown = [i for i in ids if i in slots]
+    out_trajectories, out_forces = Path(out_trajectories), Path(out_forces)
+    out_trajectories.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(9, 7))
+    for segment in windows.segments[s][windows.segment_mask[s]]:
+        ax.plot(segment[:, 0], segment[:, 1], color="black", linewidth=2)
+    colours = plt.get_cmap("tab10")
+    for n, agent in enumerate(shown):
+        k, colour = slots[agent], colours(n % 10)
+        seen = windows.history_mask[s, k]
+        past = windows.history[s, k][seen]
+        ax.plot(past[:, 0], past[:, 1], "-", color="gray", linewidth=1.5)
+        future = windows.future[s, k][windows.future_mask[s, k]]
+        ax.plot(*np.vstack([past[-1:], future]).T, "-", color=colour, linewidth=2,
+                label=f"{agent} real")
+        ax.plot(*np.vstack([past[-1:], predicted.positions[s, k]]).T, "--", color=colour,
+                linewidth=1.8)
+        ax.plot(*np.vstack([past[-1:], simulated.positions[s, k]]).T, ":", color=colour,
+                linewidth=2.2)
+        ax.annotate(str(agent), past[-1], fontsize=9, weight="bold", color=colour)
+    ax.set_title(f"{windows.recording[s]}, observed from frame {windows.start_frame[s]}: "
+                 "grey observed, solid real, dashed SFMGNet, dotted SFMG", fontsize=9)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out_trajectories, dpi=110)
+    plt.close(fig)
+
+    k = slots[focus_id]
+    t = np.arange(1, predicted.forces.shape[2] + 1) * windows.step_s
+    fig, axes = plt.subplots(1, len(PREDICTED_FORCES), figsize=(16, 3.4), sharex=True)
+    for c, (ax, name) in enumerate(zip(axes, PREDICTED_FORCES, strict=True)):
+        for d, axis_name in enumerate("xy"):
+            ax.plot(t, predicted.forces[s, k, :, c, d], "--", color=f"C{d}",
+                    label=f"SFMGNet {axis_name}")
+            ax.plot(t, simulated.forces[s, k, :, c, d], "-", color=f"C{d}",
+                    label=f"SFMG {axis_name}")
+        ax.set_title(f"{name} force on {focus_id}", fontsize=9)
+        ax.set_xlabel("time after the last observation [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("[m/s²]")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_forces, dpi=100)
+    plt.close(fig)
+    return out_trajectories, out_forces

@@ -133,3 +133,17 @@ def test_network_predictor_runs_through_the_harness(tmp_path):
     torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
     with pytest.raises(ValueError, match="does not hold SFMGNet weights"):
         load_network(tmp_path / "other.pt")
+
+
+def test_plot_case_cli(data_root, tmp_path, capsys):
+    out, forces = tmp_path / "case.png", tmp_path / "forces.png"
+    assert main(["plot-case", "--data-root", str(data_root), "--out", str(out),
+                 "--out-forces", str(forces)]) == 0
+    assert "observed from frame" in capsys.readouterr().out
+    for path in (out, forces):
+        assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 30_000
+    assert main(["plot-case", "--data-root", str(data_root), "--focus", "5",
+                 "--out", str(out), "--out-forces", str(forces)]) == 1
+    assert "pedestrian 5 is not in the chosen scene" in capsys.readouterr().err
+    assert main(["plot-case", "--data-root", str(data_root), "--frames", "1:10"]) == 1
+    assert "no window of eth" in capsys.readouterr().err
