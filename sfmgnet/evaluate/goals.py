@@ -22,34 +22,10 @@ from sfmgnet.contract import NO_GROUP
 from sfmgnet.data.base import Recording, Tracks
 from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
-from sfmgnet.physics.forces import Obstacles, sfmg_forces
+from sfmgnet.physics.forces import Obstacles, social_accelerations
 
 #: Targets that move less than this in the 4.8 s horizon are left out [m].
 MIN_DISPLACEMENT_M = 0.5
-#: The heading goal used to compute social forces lies this far along the heading [m].
-_HEADING_GOAL_M = 10.0
-
-
-def social_accelerations(pos: torch.Tensor, previous: torch.Tensor, mask: torch.Tensor,
-                         group_id: torch.Tensor, obstacles: Obstacles, step_s: float,
-                         params: SFMGParams) -> torch.Tensor:
-    """Obstacle + pedestrian + group accelerations of Eq. 10 from two observed snapshots, with
-    no goal: the velocity is (pos − previous) / step, the desired direction the heading and the
-    desired speed the speed.
-
-    Args:
-        pos, previous: (S, A, 2) positions now and one step before [m]; mask: (S, A) bool,
-            agents seen at both.
-
-    Returns:
-        (S, A, 2) [m/s²], zero where ``mask`` is False.
-    """
-    vel = torch.where(mask[..., None], (pos - previous) / step_s, 0.0)
-    speed = torch.linalg.vector_norm(vel, dim=-1)
-    heading = vel / speed.clamp_min(1e-9)[..., None]
-    forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
-                         obstacles, params)
-    return forces.obstacle + forces.pedestrian + forces.group
 
 
 def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | None = None

@@ -282,3 +282,29 @@ def sfmg_forces(
     ).total
     noise_force = torch.zeros_like(pos) if noise is None else _masked(noise, agent_mask)
     return SFMGForces(goal_force, obstacle_force, pedestrian_force, group, noise_force)
+
+
+#: The goal used by :func:`social_accelerations` lies this far along the heading [m]; only its
+#: direction matters to the social forces.
+_HEADING_GOAL_M = 10.0
+
+
+def social_accelerations(pos: Tensor, previous: Tensor, mask: Tensor, group_id: Tensor,
+                         obstacles: Obstacles, step_s: float, params: SFMGParams) -> Tensor:
+    """Obstacle + pedestrian + group accelerations of Eq. 10 from two observed snapshots, with
+    no goal: the velocity is (pos − previous) / step, the desired direction the heading and the
+    desired speed the speed.
+
+    Args:
+        pos, previous: (S, A, 2) positions now and one step before [m]; mask: (S, A) bool,
+            agents seen at both.
+
+    Returns:
+        (S, A, 2) [m/s²], zero where ``mask`` is False.
+    """
+    vel = torch.where(mask[..., None], (pos - previous) / step_s, 0.0)
+    speed = torch.linalg.vector_norm(vel, dim=-1)
+    heading = vel / speed.clamp_min(1e-9)[..., None]
+    forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
+                         obstacles, params)
+    return forces.obstacle + forces.pedestrian + forces.group

@@ -19,7 +19,6 @@ from torch import Tensor
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import ANNOTATION_STEP_S, FORCE_COMPONENTS
-from sfmgnet.evaluate.goals import social_accelerations
 from sfmgnet.goals.tracker import GoalTracker
 from sfmgnet.nn.features import (
     NEIGHBOUR_SLOTS,
@@ -28,7 +27,12 @@ from sfmgnet.nn.features import (
     agent_features,
     interpolate_window,
 )
-from sfmgnet.physics.forces import Obstacles, desired_direction, pedestrian_repulsion_pairs
+from sfmgnet.physics.forces import (
+    Obstacles,
+    desired_direction,
+    pedestrian_repulsion_pairs,
+    social_accelerations,
+)
 from sfmgnet.physics.geometry import pair_geometry
 from sfmgnet.sim.crowd import SyntheticCrowd
 
