@@ -191,3 +191,20 @@ def synthetic_windows(crowd_arrays: dict[str, np.ndarray], runs: np.ndarray, sim
         [f"run{r}" for r in runs])
     batches = [build_windows(r, "synthetic") for r in recordings]
     return concatenate([b for b in batches if b.n_scenes], "synthetic")
+
+
+def goal_points(windows: WindowBatch, config: GoalConfig, use_imm: bool,
+                distance_m: float) -> np.ndarray:
+    """The goal point handed to a rollout, (S, A, 2) [m]: ``distance_m`` ahead of each agent's
+    last observed position along the IMM's e_α (with the scene's destinations and the observed
+    social forces), or along the last observed heading when ``use_imm`` is False or the IMM
+    could not start the track."""
+    now = windows.history[:, :, OBS_STEPS - 1]
+    last = now - windows.history[:, :, OBS_STEPS - 2]
+    heading = last / np.maximum(np.linalg.norm(last, axis=-1, keepdims=True), 1e-9)
+    if use_imm:
+        direction, _ = window_goal_directions(windows, config, use_destinations=True,
+                                              social=observed_social_accelerations(windows))
+        known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0
+        heading = np.where(known, direction, heading)
+    return now + distance_m * heading

@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.evaluate.goals import observed_social_accelerations, window_goal_directions
+from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
-from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.features import interpolate_window
 from sfmgnet.nn.modules import ABLATIONS, SFMGNet
 from sfmgnet.nn.rollout import network_rollout
@@ -58,13 +57,7 @@ class SFMGNetPredictor:
         mask = torch.as_tensor(windows.agent_mask)
         window = interpolate_window(history, torch.as_tensor(windows.history_mask),
                                     windows.step_s)
-        direction, _ = window_goal_directions(windows, self.goal_config, use_destinations=True,
-                                              social=observed_social_accelerations(windows))
-        now = windows.history[:, :, OBS_STEPS - 1]
-        last = now - windows.history[:, :, OBS_STEPS - 2]
-        heading = last / np.maximum(np.linalg.norm(last, axis=-1, keepdims=True), 1e-9)
-        known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0
-        goal = now + GOAL_DISTANCE_M * np.where(known, direction, heading)
+        goal = goal_points(windows, self.goal_config, use_imm=True, distance_m=GOAL_DISTANCE_M)
         obstacles = Obstacles(
             torch.as_tensor(windows.segments, dtype=dtype), torch.as_tensor(windows.segment_mask),
             torch.as_tensor(windows.circles, dtype=dtype), torch.as_tensor(windows.circle_mask))

@@ -15,7 +15,7 @@ import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import SIM_STEP_S
-from sfmgnet.evaluate.goals import observed_social_accelerations, window_goal_directions
+from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 from sfmgnet.physics.integrate import State
@@ -105,15 +105,8 @@ class SFMGBaseline:
         velocity = last / windows.step_s
         speed = np.linalg.norm(mean3, axis=-1) / windows.step_s
         now = windows.history[:, :, OBS_STEPS - 1]
-        heading = velocity / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-9)
-        if self.goal_source == "imm":
-            direction, _ = window_goal_directions(windows, self.goal_config,
-                                                  use_destinations=True,
-                                                  social=observed_social_accelerations(windows))
-            # An agent the IMM could not start (no velocity yet) keeps its heading.
-            known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0
-            heading = np.where(known, direction, heading)
-        goal = now + self.goal_distance_m * heading
+        goal = goal_points(windows, self.goal_config, self.goal_source == "imm",
+                           self.goal_distance_m)
         return self._roll(windows, now, velocity, goal, speed, dtype)
 
     def _roll(self, windows: WindowBatch, now: np.ndarray, velocity: np.ndarray,
