@@ -12,22 +12,29 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.engine_contract import WINDOW_STEPS
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.physics.geometry import (
-    group_geometry,
-    nearest_neighbours,
-    nearest_obstacle_point,
-    pair_geometry,
+    GroupMembership,
+    PreparedObstacles,
+    group_centroids,
+    group_membership,
+    nearest_prepared_obstacle,
+    neighbour_slots,
+    pair_mask,
+    prepare_obstacles,
     rotation_into_view,
+    slot_padding,
     unit_and_norm,
 )
+from sfmgnet.tracks import MIN_OBSERVATIONS, resample_windows
 
-#: Positions in the observation window (the paper's n).
-WINDOW_STEPS = 10
+#: Positions in the observation window (the paper's n); defined with the graph's contract.
 #: Neighbour slots, one net3_i each (the paper's nine).
 NEIGHBOUR_SLOTS = 9
 #: Length floor when normalising directions [m].
@@ -72,39 +79,53 @@ class AgentFeatures(NamedTuple):
     agent_mask: Tensor
 
 
-def agent_features(
-    window: Tensor,
-    agent_mask: Tensor,
-    goal: Tensor,
-    group_id: Tensor,
-    obstacles: Obstacles,
-    fov_half_angle_rad: float,
-    dt_s: float = SIM_STEP_S,
-    neighbour_slots: int = NEIGHBOUR_SLOTS,
-) -> AgentFeatures:
-    """Features of every agent from its position window and the scene.
+class SceneStatics(NamedTuple):
+    """What stays fixed while a scene is rolled out, computed once for its 48 steps: the masks,
+    the obstacles laid out for nearest-point queries, the neighbour-slot padding and the group
+    centroid weights."""
+
+    agent_mask: Tensor
+    pairs_valid: Tensor
+    slot_padding: Tensor
+    obstacles: PreparedObstacles
+    groups: GroupMembership
+
+
+def scene_statics(agent_mask: Tensor, group_id: Tensor, obstacles: Obstacles,
+                  dtype: torch.dtype, neighbour_slots: int = NEIGHBOUR_SLOTS) -> SceneStatics:
+    """:class:`SceneStatics` of scenes with agents ``agent_mask`` (S, A) bool, groups
+    ``group_id`` (S, A) (−1 none) and ``obstacles``."""
+    return SceneStatics(
+        agent_mask=agent_mask,
+        pairs_valid=pair_mask(agent_mask),
+        slot_padding=slot_padding(agent_mask, neighbour_slots, dtype),
+        obstacles=prepare_obstacles(*obstacles),
+        groups=group_membership(agent_mask, group_id, dtype),
+    )
+
+
+def scene_features(window: Tensor, goal: Tensor, statics: SceneStatics,
+                   fov_half_angle_rad: float, dt_s: float = SIM_STEP_S) -> AgentFeatures:
+    """Features of every agent from its position window, in scenes described by ``statics``.
 
     Args:
         window: (S, A, n, 2) positions at ``dt_s`` steps, the last one "now" [m].
-        agent_mask: (S, A) bool; goal: (S, A, 2) goal points [m]; group_id: (S, A) (−1 none).
-        obstacles: the scenes' obstacles; fov_half_angle_rad: field of view for θ [rad].
+        goal: (S, A, 2) goal points [m]; fov_half_angle_rad: field of view for θ [rad].
     """
+    agent_mask = statics.agent_mask
     pos = window[:, :, -1]
     delta_p = window - window[:, :, :1]
     speeds = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1], dim=-1) / dt_s
     heading, _ = unit_and_norm(goal - pos, _EPS_M)
     desired_velocity = speeds.mean(dim=-1, keepdim=True) * heading
 
-    nearest = nearest_obstacle_point(pos, obstacles.segments, obstacles.segment_mask,
-                                     obstacles.circles, obstacles.circle_mask, _EPS_M)
-    pairs = pair_geometry(pos, agent_mask, _EPS_M)
-    neighbours = nearest_neighbours(pairs, neighbour_slots)
-    groups = group_geometry(pos, agent_mask, group_id)
+    nearest = nearest_prepared_obstacle(pos, statics.obstacles, _EPS_M)
+    neighbours = neighbour_slots(pos, statics.pairs_valid, statics.slot_padding, _EPS_M)
+    groups = group_centroids(pos, statics.groups)
     towards_others, _ = unit_and_norm(groups.others_centroid - pos, _EPS_M)
     theta = rotation_into_view(heading, towards_others, fov_half_angle_rad)
     towards_centroid, centroid_distance = unit_and_norm(groups.centroid - pos, _EPS_M)
     in_group = groups.in_group
-    zero = torch.zeros_like(theta)
     return AgentFeatures(
         delta_p=delta_p,
         speeds=speeds,
@@ -115,45 +136,58 @@ def agent_features(
         has_obstacle=nearest.found & agent_mask,
         neighbour_distance=neighbours.distance,
         neighbour_direction=neighbours.direction,
-        neighbour_valid=neighbours.valid & agent_mask.unsqueeze(-1),
+        neighbour_valid=neighbours.valid,
         neighbour_index=neighbours.index,
-        group_theta=torch.where(in_group, theta, zero),
-        centroid_direction=torch.where(in_group.unsqueeze(-1), towards_centroid,
-                                       torch.zeros_like(towards_centroid)),
-        centroid_gap=torch.where(in_group, centroid_distance - (groups.size - 1.0) / 2.0, zero),
+        group_theta=torch.where(in_group, theta, 0.0),
+        centroid_direction=torch.where(in_group.unsqueeze(-1), towards_centroid, 0.0),
+        centroid_gap=torch.where(in_group, centroid_distance - (groups.size - 1.0) / 2.0, 0.0),
         in_group=in_group,
         agent_mask=agent_mask,
     )
 
 
+def agent_features(
+    window: Tensor,
+    agent_mask: Tensor,
+    goal: Tensor,
+    group_id: Tensor,
+    obstacles: Obstacles,
+    fov_half_angle_rad: float,
+    dt_s: float = SIM_STEP_S,
+    neighbour_slots: int = NEIGHBOUR_SLOTS,
+) -> AgentFeatures:
+    """Features of every agent from its position window and the scene, in one call
+    (:func:`scene_features` of :func:`scene_statics`).
+
+    Args:
+        window: (S, A, n, 2) positions at ``dt_s`` steps, the last one "now" [m].
+        agent_mask: (S, A) bool; goal: (S, A, 2) goal points [m]; group_id: (S, A) (−1 none).
+        obstacles: the scenes' obstacles; fov_half_angle_rad: field of view for θ [rad].
+    """
+    statics = scene_statics(agent_mask, group_id, obstacles, window.dtype, neighbour_slots)
+    return scene_features(window, goal, statics, fov_half_angle_rad, dt_s)
+
+
 def interpolate_window(history: Tensor, history_mask: Tensor, step_s: float,
                        n_steps: int = WINDOW_STEPS, dt_s: float = SIM_STEP_S) -> Tensor:
-    """Resample annotated positions to the network's window by linear interpolation.
-
-    The window ends at the last annotated step; points before the first annotated step of an
-    agent are extrapolated back along its first annotated displacement (constant velocity).
+    """Resample annotated positions to the network's window: :func:`sfmgnet.tracks.
+    resample_windows` on the annotation grid, ending at the last annotated step.
 
     Args:
         history: (S, A, T, 2) positions at ``step_s`` [m]; history_mask: (S, A, T) bool; the
-            last step must be annotated for every real agent, and one more before it.
+            last step must be annotated for every real agent, and one more before it. Padded
+            agents (fewer than two annotated steps) get zeros.
 
     Returns:
         (S, A, n_steps, 2) positions at ``dt_s`` steps ending at the last history step [m].
     """
+    known = history_mask.numpy().astype(bool)
+    usable = known.sum(axis=-1) >= MIN_OBSERVATIONS
     n_hist = history.shape[2]
-    dtype = history.dtype
-    # Unannotated steps are filled walking back from the end: x_k = 2 x_{k+1} − x_{k+2}
-    # (constant velocity). The shape condition is static, so this traces to a fixed graph.
-    filled = history.clone()
-    for step in range(n_hist - 3, -1, -1):
-        known = history_mask[:, :, step].unsqueeze(-1)
-        back = 2 * filled[:, :, step + 1] - filled[:, :, step + 2]
-        filled[:, :, step] = torch.where(known, history[:, :, step], back)
-    # Window sample times, in history steps after the first history step.
-    win_t = (torch.arange(n_steps, dtype=dtype) - (n_steps - 1)) * dt_s
-    position = win_t / step_s + (n_hist - 1)
-    index = position.floor().clamp(0, n_hist - 2).long()
-    frac = (position - index.to(dtype)).clamp(0.0, 1.0)
-    lower = filled[:, :, index]
-    upper = filled[:, :, index + 1]
-    return lower + frac[None, None, :, None] * (upper - lower)
+    times = np.broadcast_to(np.arange(n_hist) * step_s, known.shape)
+    # Tracks that cannot be resampled (padding) get two fake observations, then zeros.
+    safe_known = np.where(usable[..., None], known, np.arange(n_hist) >= n_hist - 2)
+    window = resample_windows(times, history.detach().double().numpy(), safe_known,
+                              (n_hist - 1) * step_s, n_steps, dt_s)
+    window = np.where(usable[..., None, None], window, 0.0)
+    return torch.from_numpy(window).to(history.dtype)

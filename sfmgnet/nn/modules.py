@@ -9,11 +9,15 @@ Deviations from the paper, where its equations cannot express the force they mim
 
 - net2 and net3 take the distance through learnable decays exp(−r d) (r > 0 via softplus); the
   paper's e^{d/W_R} grows with distance.
-- net3's second sub-network receives the anisotropy term η (η·e) exactly as Eq. 6 writes it.
-- net4's attraction sub-network also receives the gap |C − x| − (N − 1)/2: without it the
+- net3 and net4 are rotation-equivariant: their sub-networks compute magnitudes from scalars
+  (distance, η·e, θ, the centroid gap) that multiply the force's own direction (η, V_desired,
+  n(A, C)). Eq. 13–14's layers on vector inputs learned a frame-dependent map: the first
+  trained net3 pushed a head-on neighbour 2 m away *towards* the walker at 1 m/s², and net4
+  added a sideways pull to every group member (docs/experiments.md).
+- net4's attraction sub-network receives the gap |C − x| − (N − 1)/2: without it the
   threshold of Eq. 9 cannot be represented.
-- The net3 combiner and net4's output layer have no bias, so an agent with no neighbour or no
-  group gets exactly zero from them.
+- net3 has no bias anywhere and net4 none on its outputs, so an agent with no neighbour near,
+  or no group, gets exactly zero from them.
 """
 
 from __future__ import annotations
@@ -38,16 +42,28 @@ ABLATIONS: Final = {
 }
 
 
+#: Speed floor when normalising a speed profile [m/s].
+_MIN_SPEED_MPS = 0.05
+
+
+def softplus(x: Tensor) -> Tensor:
+    """log(1 + eˣ), written out: ONNX Runtime has no double Softplus kernel, and the exported
+    graph runs in double (the rates it is used for stay far below exp's overflow)."""
+    return torch.log(1.0 + torch.exp(x))
+
+
 class GoalModule(nn.Module):
     """net1, Eq. 11: f⁰ = sig(D W_vd) W_vds e_α − tanh(Δp W_vi) W_vis, then aggregated.
 
-    A desired-speed sub-network on the speeds D(t) (sigmoid, rescaled) times e_α, a velocity
+    A desired-speed sub-network on the speeds D(t) (sigmoid, rescaled; here on D(t) over its
+    mean, times the mean, see ``forward``) times e_α, a velocity
     sub-network on the window Δp(t) (tanh, rescaled), and a linear aggregation of the two
     (which can learn (v⁰e − v)/τ).
     """
 
     def __init__(self, hidden: int = 32, window: int = WINDOW_STEPS) -> None:
         super().__init__()
+        self.window = window
         self.speed_hidden = nn.Linear(window - 1, hidden)
         self.speed_out = nn.Linear(hidden, 1)
         self.velocity_hidden = nn.Linear(2 * window, hidden)
@@ -55,10 +71,20 @@ class GoalModule(nn.Module):
         self.aggregate = nn.Linear(4, 2)
 
     def forward(self, f: AgentFeatures) -> Tensor:
-        desired_speed = self.speed_out(torch.sigmoid(self.speed_hidden(f.speeds)))  # (S, A, 1)
+        # v⁰ = mean observed speed × a learned factor of the speed profile D(t) / mean: the
+        # module is speed-scale equivariant, so the simulator's speed distribution is not
+        # learned as a prior that pulls real walkers towards it.
+        mean_speed = f.speeds.mean(dim=-1, keepdim=True)
+        profile = f.speeds / mean_speed.clamp_min(_MIN_SPEED_MPS)
+        desired_speed = mean_speed * self.speed_out(torch.sigmoid(self.speed_hidden(profile)))
         desired_velocity = desired_speed * f.goal_direction
-        flat = f.delta_p.flatten(start_dim=2)
-        velocity = self.velocity_out(torch.tanh(self.velocity_hidden(flat)))
+        # The velocity sub-network's first layer on Δp flattened over (step, x/y), written as
+        # Δx W_x + Δy W_y: two plain matmuls, where a flatten would cost the exported graph
+        # shape arithmetic and a batched-broadcast matmul one small GEMM per agent.
+        weight = self.velocity_hidden.weight.t()  # (2n, H), rows step-major, x before y
+        hidden = (torch.matmul(f.delta_p[..., 0], weight[0::2])
+                  + torch.matmul(f.delta_p[..., 1], weight[1::2]) + self.velocity_hidden.bias)
+        velocity = self.velocity_out(torch.tanh(hidden))
         return self.aggregate(torch.cat([desired_velocity, velocity], dim=-1))
 
 
@@ -73,7 +99,7 @@ class DistanceDecay(nn.Module):
         self.rho = nn.Parameter(torch.log(torch.expm1(1.0 / ranges)))
 
     def forward(self, distance: Tensor) -> Tensor:
-        return torch.exp(-nn.functional.softplus(self.rho) * distance.unsqueeze(-1))
+        return torch.exp(-softplus(self.rho) * distance.unsqueeze(-1))
 
 
 class ObstacleModule(nn.Module):
@@ -81,80 +107,98 @@ class ObstacleModule(nn.Module):
 
     def __init__(self, width: int = 16, hidden: int = 32) -> None:
         super().__init__()
+        self.width = width
         self.decay = DistanceDecay(width)
         self.hidden = nn.Linear(2 * width, hidden)
         self.out = nn.Linear(hidden, 2)
 
     def forward(self, f: AgentFeatures) -> Tensor:
         decay = self.decay(f.obstacle_distance)  # (S, A, W)
-        z = (decay.unsqueeze(-1) * f.obstacle_direction.unsqueeze(-2)).flatten(start_dim=2)
-        force = self.out(torch.sigmoid(self.hidden(z)))
-        return torch.where(f.has_obstacle.unsqueeze(-1), force, torch.zeros_like(force))
+        # The hidden layer on decay ⊗ η flattened over (width, x/y): η_x (decay W_x) +
+        # η_y (decay W_y), two plain matmuls.
+        weight = self.hidden.weight.t()  # (2W, H), rows width-major, x before y
+        eta = f.obstacle_direction
+        hidden = (torch.matmul(decay, weight[0::2]) * eta[..., 0:1]
+                  + torch.matmul(decay, weight[1::2]) * eta[..., 1:2] + self.hidden.bias)
+        force = self.out(torch.sigmoid(hidden))
+        return torch.where(f.has_obstacle.unsqueeze(-1), force, 0.0)
 
 
 class PedestrianModule(nn.Module):
     """net3_1..net3_9 (Eq. 13), one per neighbour slot ranked by distance, and the net3
-    combiner. The nine instances are one batched set of weights (an einsum over the slot axis
-    K), not nine separate layers.
+    combiner. The nine instances are one batched set of weights (a batched matmul over the slot
+    axis K), not nine separate layers.
 
-    Each instance: relu(W_A1 · exp(−r₁ d) η) + relu(W_A2 · exp(−r₂ d) η (η·e)), combined
-    linearly to a 2-vector; the combiner adds the slots through per-slot 2×2 maps (no bias).
+    Each instance computes a magnitude from relu(W_A1 exp(−r₁ d)) + relu(W_A2 exp(−r₂ d) (η·e))
+    and returns it times η, so the force lies along the line between the two walkers whatever
+    the frame (Eq. 6's own form); the combiner adds the slots with one weight each. No layer
+    has a bias: a neighbour far away exerts exactly zero.
     """
 
     def __init__(self, width: int = 8, hidden: int = 16, slots: int = NEIGHBOUR_SLOTS) -> None:
         super().__init__()
         self.slots = slots
-        self.decay_1 = nn.Parameter(torch.zeros(slots, width))
-        self.decay_2 = nn.Parameter(torch.zeros(slots, width))
         init_rate = torch.log(torch.expm1(1.0 / torch.logspace(-1, 0.3, width)))
-        with torch.no_grad():
-            self.decay_1.copy_(init_rate.expand(slots, -1))
-            self.decay_2.copy_(init_rate.expand(slots, -1))
-        scale = (1.0 / (2 * width)) ** 0.5
-        self.w_1 = nn.Parameter(torch.randn(slots, 2 * width, hidden) * scale)
-        self.b_1 = nn.Parameter(torch.zeros(slots, hidden))
-        self.w_2 = nn.Parameter(torch.randn(slots, 2 * width, hidden) * scale)
-        self.b_2 = nn.Parameter(torch.zeros(slots, hidden))
-        self.w_out = nn.Parameter(torch.randn(slots, hidden, 2) * (1.0 / hidden) ** 0.5)
-        self.b_out = nn.Parameter(torch.zeros(slots, 2))
-        self.combine = nn.Parameter(torch.eye(2).expand(slots, 2, 2).clone())
+        self.decay_1 = nn.Parameter(init_rate.expand(slots, -1).clone())
+        self.decay_2 = nn.Parameter(init_rate.expand(slots, -1).clone())
+        scale = (1.0 / width) ** 0.5
+        self.w_1 = nn.Parameter(torch.randn(slots, width, hidden) * scale)
+        self.w_2 = nn.Parameter(torch.randn(slots, width, hidden) * scale)
+        self.w_out = nn.Parameter(torch.randn(slots, hidden) * (1.0 / hidden) ** 0.5)
+        self.combine = nn.Parameter(torch.ones(slots))
+
+    def _slot_forces(self, f: AgentFeatures) -> Tensor:
+        """(S, A, 2, K): the force of each neighbour slot, coordinates before slots (the
+        layout whose elementwise ops ONNX Runtime runs fastest); zero for empty slots."""
+        eta = f.neighbour_direction.transpose(-1, -2)  # (S, A, 2, K)
+        anisotropy = (eta * f.goal_direction.unsqueeze(-1)).sum(-2)  # η·e, (S, A, K)
+        # Slot-major layout (K, S, A, ·): slot k's weights then act on one (S·A)-row matrix per
+        # slot, nine small GEMMs instead of one per agent and slot.
+        d = f.neighbour_distance.permute(2, 0, 1).unsqueeze(-1)  # (K, S, A, 1)
+        rate_1 = softplus(self.decay_1)[:, None, None, :]  # (K, 1, 1, W)
+        rate_2 = softplus(self.decay_2)[:, None, None, :]
+        decay_1 = torch.exp(-rate_1 * d)  # (K, S, A, W)
+        decay_2 = torch.exp(-rate_2 * d) * anisotropy.permute(2, 0, 1).unsqueeze(-1)
+        h = torch.relu(torch.matmul(decay_1, self.w_1[:, None])) + torch.relu(
+            torch.matmul(decay_2, self.w_2[:, None]))  # (K, S, A, H)
+        magnitude = (h * self.w_out[:, None, None, :]).sum(-1)  # (K, S, A)
+        force = magnitude.permute(1, 2, 0).unsqueeze(2) * eta
+        return torch.where(f.neighbour_valid.unsqueeze(2), force, 0.0)
 
     def per_neighbour(self, f: AgentFeatures) -> Tensor:
         """(S, A, K, 2): the force each neighbour slot exerts (zero for empty slots)."""
-        d = f.neighbour_distance.unsqueeze(-1)  # (S, A, K, 1)
-        eta = f.neighbour_direction  # (S, A, K, 2)
-        anisotropy = (eta * f.goal_direction.unsqueeze(-2)).sum(-1, keepdim=True)  # η·e
-        decay_1 = torch.exp(-nn.functional.softplus(self.decay_1) * d)  # (S, A, K, W)
-        decay_2 = torch.exp(-nn.functional.softplus(self.decay_2) * d)
-        z_1 = (decay_1.unsqueeze(-1) * eta.unsqueeze(-2)).flatten(start_dim=3)  # (S, A, K, 2W)
-        z_2 = (decay_2.unsqueeze(-1) * (eta * anisotropy).unsqueeze(-2)).flatten(start_dim=3)
-        h = torch.relu(torch.einsum("sakw,kwh->sakh", z_1, self.w_1) + self.b_1) + torch.relu(
-            torch.einsum("sakw,kwh->sakh", z_2, self.w_2) + self.b_2)
-        force = torch.einsum("sakh,khc->sakc", h, self.w_out) + self.b_out
-        return torch.where(f.neighbour_valid.unsqueeze(-1), force, torch.zeros_like(force))
+        return self._slot_forces(f).transpose(-1, -2)
 
     def combined(self, per_neighbour: Tensor) -> Tensor:
-        """The net3 combiner: Σ_k C_k f_k with a 2×2 map C_k per slot (no bias)."""
-        return torch.einsum("sakc,kdc->sad", per_neighbour, self.combine)
+        """The net3 combiner: Σ_k c_k f_k with one weight c_k per slot (no bias)."""
+        return (per_neighbour * self.combine[:, None]).sum(dim=2)
 
     def forward(self, f: AgentFeatures) -> Tensor:
-        return self.combined(self.per_neighbour(f))
+        return (self._slot_forces(f) * self.combine).sum(dim=-1)
 
 
 class GroupModule(nn.Module):
-    """net4, Eq. 14: (relu(W_g1 θ V_desired) + relu(W_g2 [n(A, C), gap])) W_G."""
+    """net4, Eq. 14: g(θ) V_desired + a(gap) n(A, C).
+
+    The gaze part scales V_desired by a bias-free relu network of θ (zero when the group is in
+    view), the attraction part scales the unit vector to the centroid by a sigmoid network of
+    the gap |C − x| − (N − 1)/2 (Eq. 9's threshold), so each part points along its own vector
+    as Eqs. 8–9 do, in any frame.
+    """
 
     def __init__(self, hidden: int = 16) -> None:
         super().__init__()
-        self.gaze = nn.Linear(2, hidden)
-        self.attraction = nn.Linear(3, hidden)
-        self.out = nn.Linear(hidden, 2, bias=False)
+        self.gaze_in = nn.Linear(1, hidden, bias=False)
+        self.gaze_out = nn.Linear(hidden, 1, bias=False)
+        self.attraction_in = nn.Linear(1, hidden)
+        self.attraction_out = nn.Linear(hidden, 1, bias=False)
 
     def forward(self, f: AgentFeatures) -> Tensor:
-        gaze = f.group_theta.unsqueeze(-1) * f.desired_velocity
-        attraction = torch.cat([f.centroid_direction, f.centroid_gap.unsqueeze(-1)], dim=-1)
-        force = self.out(torch.relu(self.gaze(gaze)) + torch.relu(self.attraction(attraction)))
-        return torch.where(f.in_group.unsqueeze(-1), force, torch.zeros_like(force))
+        gaze = self.gaze_out(torch.relu(self.gaze_in(f.group_theta.unsqueeze(-1))))
+        attraction = self.attraction_out(torch.sigmoid(self.attraction_in(
+            f.centroid_gap.unsqueeze(-1))))
+        force = gaze * f.desired_velocity + attraction * f.centroid_direction
+        return torch.where(f.in_group.unsqueeze(-1), force, 0.0)
 
 
 class Recombination(nn.Module):
@@ -188,11 +232,11 @@ class SFMGNet(nn.Module):
         """(S, A, 4, 2) module outputs, each multiplied by its entry of ``module_mask`` (4,)."""
         stacked = torch.stack([self.goal(f), self.obstacle(f), self.pedestrian(f),
                                self.group(f)], dim=2)
-        stacked = stacked * module_mask.to(stacked.dtype)[None, None, :, None]
-        return torch.where(f.agent_mask[..., None, None], stacked, torch.zeros_like(stacked))
+        stacked = stacked * module_mask.to(stacked.dtype)[:, None]
+        return torch.where(f.agent_mask[..., None, None], stacked, 0.0)
 
     def forward(self, f: AgentFeatures, module_mask: Tensor) -> Tensor:
         modules = self.forces(f, module_mask)
         total = self.recombination(modules.sum(dim=2))
-        total = torch.where(f.agent_mask.unsqueeze(-1), total, torch.zeros_like(total))
+        total = torch.where(f.agent_mask.unsqueeze(-1), total, 0.0)
         return torch.cat([modules, total.unsqueeze(2)], dim=2)

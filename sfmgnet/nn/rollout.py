@@ -8,16 +8,15 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import SFMGParams
-from sfmgnet.contract import SIM_STEP_S
-from sfmgnet.nn.features import agent_features
+from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, SIM_STEP_S
+from sfmgnet.nn.features import scene_features, scene_statics
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.physics.integrate import Integrator, State
 from sfmgnet.physics.rollout import Rollout, rollout
 
-#: Outputs of the 4.8 s horizon and internal steps per output (0.4 s / 0.1 s).
-HORIZON_STEPS = 12
-STEPS_PER_OUTPUT = 4
+#: Internal steps per output (0.4 s / 0.1 s).
+STEPS_PER_OUTPUT = round(ANNOTATION_STEP_S / SIM_STEP_S)
 
 
 class WindowedNetworkAcceleration:
@@ -28,8 +27,8 @@ class WindowedNetworkAcceleration:
     def __init__(self, net: SFMGNet, window: Tensor, agent_mask: Tensor, goal: Tensor,
                  group_id: Tensor, obstacles: Obstacles, module_mask: Tensor,
                  params: SFMGParams, dt_s: float) -> None:
-        self.net, self.window, self.agent_mask, self.goal = net, window, agent_mask, goal
-        self.group_id, self.obstacles, self.module_mask = group_id, obstacles, module_mask
+        self.net, self.window, self.goal, self.module_mask = net, window, goal, module_mask
+        self.statics = scene_statics(agent_mask, group_id, obstacles, window.dtype)
         self.params, self.dt_s = params, dt_s
         self._started = False
 
@@ -37,8 +36,8 @@ class WindowedNetworkAcceleration:
         if self._started:  # the first call sees the window's own last position
             self.window = torch.cat([self.window[:, :, 1:], state.pos.unsqueeze(2)], dim=2)
         self._started = True
-        features = agent_features(self.window, self.agent_mask, self.goal, self.group_id,
-                                  self.obstacles, self.params.fov_half_angle_rad, self.dt_s)
+        features = scene_features(self.window, self.goal, self.statics,
+                                  self.params.fov_half_angle_rad, self.dt_s)
         return self.net(features, self.module_mask)
 
 

@@ -8,6 +8,7 @@ numpy, no Python branching on tensor values; a missing thing is a mask, never a 
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import torch
@@ -50,41 +51,74 @@ class NearestObstacle(NamedTuple):
     found: Tensor
 
 
-def closest_points_on_segments(pos: Tensor, segments: Tensor) -> Tensor:
-    """Closest point of every segment to every agent.
+class PreparedObstacles(NamedTuple):
+    """Obstacles laid out once for many nearest-point queries (a rollout's 48 steps).
 
-    Args:
-        pos: (S, A, 2) agent positions [m].
-        segments: (S, M, 2, 2) segment end points ``[..., 0, :]`` and ``[..., 1, :]`` [m].
-
-    Returns:
-        (S, A, M, 2) closest points [m].
+    Attributes:
+        segment_start: (S, 1, M, 2) first end point a [m]; segment_along: (S, 1, M, 2) b − a [m].
+        segment_inv_length_sq: (S, 1, M) 1 / |b − a|² [1/m²] (floored length, so a degenerate
+            segment acts as its single point).
+        circle_centre: (S, 1, C + 1, 2) [m]; circle_radius: (S, 1, C + 1) [m]; the extra circle
+            is an always-masked sentinel that keeps the candidate axis non-empty when a scene has
+            no obstacle (M = C = 0), so min and argmin stay defined.
+        valid: (S, 1, M + C + 1) bool per candidate (segments, then circles, then the sentinel).
     """
-    start = segments[:, None, :, 0, :]  # (S, 1, M, 2)
-    along = segments[:, None, :, 1, :] - start  # (S, 1, M, 2)
-    # t = clamp(((p − a)·(b − a)) / |b − a|², 0, 1); a degenerate segment (|b − a| = 0) has
-    # its single point as closest point, which the floored denominator gives (t = 0).
+
+    segment_start: Tensor
+    segment_along: Tensor
+    segment_inv_length_sq: Tensor
+    circle_centre: Tensor
+    circle_radius: Tensor
+    valid: Tensor
+
+
+def prepare_obstacles(segments: Tensor, segment_mask: Tensor, circles: Tensor,
+                      circle_mask: Tensor) -> PreparedObstacles:
+    """Lay out segments (S, M, 2, 2) and circles (S, C, 3) ``(x, y, r)`` [m], with their masks
+    (S, M) and (S, C), for :func:`nearest_prepared_obstacle`."""
+    start = segments[:, None, :, 0, :]
+    along = segments[:, None, :, 1, :] - start
     length_sq = (along * along).sum(-1).clamp_min(DEFAULT_EPS_M**2)
-    t = (((pos[:, :, None, :] - start) * along).sum(-1) / length_sq).clamp(0.0, 1.0)
-    return start + t.unsqueeze(-1) * along
+    sentinel = torch.zeros((circles.shape[0], 1, 3), dtype=circles.dtype,
+                           device=circles.device)
+    padded = torch.cat([circles, sentinel], dim=1)
+    valid = torch.cat([segment_mask, circle_mask, sentinel[..., 0] != 0], dim=1)
+    return PreparedObstacles(start, along, 1.0 / length_sq, padded[:, None, :, 0:2],
+                             padded[:, None, :, 2], valid[:, None, :])
 
 
-def closest_points_on_circles(pos: Tensor, circles: Tensor, eps: float = DEFAULT_EPS_M) -> Tensor:
-    """Closest point of every circle's rim to every agent.
+def nearest_prepared_obstacle(pos: Tensor, obstacles: PreparedObstacles,
+                              eps: float = DEFAULT_EPS_M) -> NearestObstacle:
+    """Nearest point over all segment and circle obstacles of each scene (input to Eq. 3).
+
+    Segment: the closest point a + t (b − a), t = clamp((p − a)·(b − a) / |b − a|², 0, 1).
+    Circle: η points from the centre to the agent and the distance is |p − c| − r floored at
+    0: an agent inside a circle counts as touching it (its repulsion is capped at U0), with the
+    direction that leads out, and its nearest point is where it stands.
 
     Args:
-        pos: (S, A, 2) agent positions [m].
-        circles: (S, C, 3) circles as ``(x, y, radius)`` [m].
-
-    Returns:
-        (S, A, C, 2) closest rim points [m]; an agent inside a circle gets the rim point along
-        the ray from the centre through the agent.
+        pos: (S, A, 2) agent positions [m]; obstacles: from :func:`prepare_obstacles`.
     """
-    centre = circles[:, None, :, 0:2]
-    radius = circles[:, None, :, 2:3]
-    # q = c + r (p − c) / |p − c|
-    direction, _ = unit_and_norm(pos[:, :, None, :] - centre, eps)
-    return centre + radius * direction
+    here = pos[:, :, None, :]
+    relative = here - obstacles.segment_start  # (S, A, M, 2)
+    t = ((relative * obstacles.segment_along).sum(-1) * obstacles.segment_inv_length_sq).clamp(
+        0.0, 1.0)
+    segment_offset = relative - t.unsqueeze(-1) * obstacles.segment_along  # p − closest
+    circle_offset = here - obstacles.circle_centre  # (S, A, C + 1, 2)
+    circle_distance = (torch.linalg.vector_norm(circle_offset, dim=-1)
+                       - obstacles.circle_radius).clamp_min(0.0)
+    distances = torch.cat([torch.linalg.vector_norm(segment_offset, dim=-1), circle_distance],
+                          dim=2)
+    offsets = torch.cat([segment_offset, circle_offset], dim=2)
+    best_distance, best_index = torch.where(obstacles.valid, distances, torch.inf).min(dim=2)
+    found = best_distance < torch.inf
+    # Gather the chosen offset (the index repeated over x and y, a constant Tile in ONNX).
+    pick = best_index[:, :, None, None].repeat(1, 1, 1, 2)
+    direction, _ = unit_and_norm(torch.gather(offsets, 2, pick).squeeze(2), eps)
+    distance = torch.where(found, best_distance, 0.0)
+    direction = torch.where(found.unsqueeze(-1), direction, 0.0)
+    return NearestObstacle(point=pos - direction * distance.unsqueeze(-1), distance=distance,
+                           direction=direction, found=found)
 
 
 def nearest_obstacle_point(
@@ -95,7 +129,7 @@ def nearest_obstacle_point(
     circle_mask: Tensor,
     eps: float = DEFAULT_EPS_M,
 ) -> NearestObstacle:
-    """Nearest point over all segment and circle obstacles of each scene (input to Eq. 3).
+    """:func:`nearest_prepared_obstacle` for one query.
 
     Zero obstacles (M = C = 0, or every mask False) are allowed: ``found`` is then False and the
     other outputs are zeros that callers must mask.
@@ -104,56 +138,15 @@ def nearest_obstacle_point(
         pos: (S, A, 2) agent positions [m].
         segments: (S, M, 2, 2) segments [m]; segment_mask: (S, M) bool.
         circles: (S, C, 3) circles ``(x, y, radius)`` [m]; circle_mask: (S, C) bool.
-
-    Returns:
-        NearestObstacle with point, distance, direction (from the obstacle to the agent), found.
     """
-    n_scenes, n_agents = pos.shape[0], pos.shape[1]
-    on_segments = closest_points_on_segments(pos, segments)  # (S, A, M, 2)
-    on_circles = closest_points_on_circles(pos, circles, eps)  # (S, A, C, 2)
-    segment_direction, segment_distance = unit_and_norm(pos[:, :, None, :] - on_segments, eps)
-    # For a circle, η points from the centre to the agent and the distance is |p − c| − r,
-    # floored at 0: an agent inside a circle counts as touching it (its repulsion is capped at
-    # U0), with the direction that leads out.
-    circle_direction, centre_distance = unit_and_norm(
-        pos[:, :, None, :] - circles[:, None, :, 0:2], eps
-    )
-    circle_distance = (centre_distance - circles[:, None, :, 2]).clamp_min(0.0)
-    # One always-masked candidate keeps the candidate axis non-empty when a scene has no
-    # obstacle, so min/argmin stay defined; it can never be chosen while another is valid.
-    sentinel_point = pos[:, :, None, :]
-    sentinel_distance = torch.zeros_like(pos[..., :1])  # (S, A, 1)
-    points = torch.cat([on_segments, on_circles, sentinel_point], dim=2)  # (S, A, M+C+1, 2)
-    directions = torch.cat(
-        [segment_direction, circle_direction, torch.zeros_like(sentinel_point)], dim=2
-    )
-    distances = torch.cat([segment_distance, circle_distance, sentinel_distance], dim=2)
-    valid = torch.cat(
-        [
-            segment_mask[:, None, :].expand(n_scenes, n_agents, -1),
-            circle_mask[:, None, :].expand(n_scenes, n_agents, -1),
-            torch.zeros_like(sentinel_distance, dtype=torch.bool),
-        ],
-        dim=2,
-    )
-    masked = torch.where(valid, distances, torch.full_like(distances, torch.inf))
-    best_distance, best_index = masked.min(dim=2)
-    found = valid.any(dim=2)
-    pick = best_index[:, :, None, None].expand(-1, -1, 1, 2)
-    point = torch.gather(points, 2, pick).squeeze(2)
-    direction = torch.gather(directions, 2, pick).squeeze(2)
-    return NearestObstacle(
-        point=torch.where(found.unsqueeze(-1), point, torch.zeros_like(point)),
-        distance=torch.where(found, best_distance, torch.zeros_like(best_distance)),
-        direction=torch.where(found.unsqueeze(-1), direction, torch.zeros_like(direction)),
-        found=found,
-    )
+    return nearest_prepared_obstacle(
+        pos, prepare_obstacles(segments, segment_mask, circles, circle_mask), eps)
 
 
-def _not_self(pos: Tensor) -> Tensor:
-    """(A, A) bool, False on the diagonal. Built from an index comparison rather than
-    ``torch.eye``: ONNX Runtime has no boolean EyeLike."""
-    index = torch.arange(pos.shape[1], device=pos.device)
+def _not_self(per_agent: Tensor) -> Tensor:
+    """(A, A) bool, False on the diagonal, for a tensor whose axis 1 is the agents. Built from
+    an index comparison rather than ``torch.eye``: ONNX Runtime has no boolean EyeLike."""
+    index = torch.arange(per_agent.shape[1], device=per_agent.device)
     return index[:, None] != index[None, :]
 
 
@@ -181,8 +174,7 @@ def pair_geometry(pos: Tensor, agent_mask: Tensor, eps: float = DEFAULT_EPS_M) -
     """
     offset = pos[:, :, None, :] - pos[:, None, :, :]
     direction, distance = unit_and_norm(offset, eps)
-    valid = agent_mask[:, :, None] & agent_mask[:, None, :] & _not_self(pos)[None]
-    return PairGeometry(offset, distance, direction, valid)
+    return PairGeometry(offset, distance, direction, pair_mask(agent_mask))
 
 
 class Neighbours(NamedTuple):
@@ -229,6 +221,44 @@ def nearest_neighbours(pairs: PairGeometry, k: int) -> Neighbours:
     )
 
 
+def pair_mask(agent_mask: Tensor) -> Tensor:
+    """(S, A, A) bool: both agents real and distinct (the ``valid`` of :class:`PairGeometry`)."""
+    return agent_mask[:, :, None] & agent_mask[:, None, :] & _not_self(agent_mask)[None]
+
+
+def slot_padding(agent_mask: Tensor, k: int, dtype: torch.dtype) -> Tensor:
+    """(S, A, k) of +inf: candidates appended to every agent's pair distances so that a top-k
+    never asks for more than exist (scenes with fewer than k others)."""
+    return torch.full_like(agent_mask[:, :, None].expand(-1, -1, k), torch.inf, dtype=dtype)
+
+
+def neighbour_slots(pos: Tensor, pairs_valid: Tensor, padding: Tensor,
+                    eps: float = DEFAULT_EPS_M) -> Neighbours:
+    """The k nearest valid neighbours of every agent from positions alone (the network's
+    neighbour features); k is ``padding``'s last size. Equal to
+    ``nearest_neighbours(pair_geometry(pos, mask), k)``, computing directions only for the k.
+
+    Args:
+        pos: (S, A, 2) [m]; pairs_valid: (S, A, A) from :func:`pair_mask`; padding: from
+            :func:`slot_padding`.
+    """
+    # Coordinates first, (S, 2, A, A): elementwise ops then run over rows of A values, where
+    # the (..., 2)-last layout makes ONNX Runtime broadcast in runs of two (several times
+    # slower in the exported graph).
+    coordinates = pos.transpose(1, 2)  # (S, 2, A)
+    offset = coordinates[:, :, :, None] - coordinates[:, :, None, :]  # x_α − x_β
+    ranked = torch.cat([torch.where(pairs_valid, torch.linalg.vector_norm(offset, dim=1),
+                                    torch.inf), padding], dim=2)
+    distance, index = torch.topk(ranked, padding.shape[-1], dim=2, largest=False, sorted=True)
+    valid = distance < torch.inf
+    index = torch.where(valid, index, 0)
+    chosen = torch.gather(offset, 3, index[:, None].repeat(1, 2, 1, 1))  # (S, 2, A, K)
+    distance = torch.where(valid, distance, 0.0)
+    direction = torch.where(valid[:, None], chosen / distance.clamp_min(eps)[:, None], 0.0)
+    return Neighbours(index=index, distance=distance, direction=direction.permute(0, 2, 3, 1),
+                      valid=valid)
+
+
 class GroupGeometry(NamedTuple):
     """Group quantities of each agent (inputs to Eqs. 7–9).
 
@@ -245,31 +275,62 @@ class GroupGeometry(NamedTuple):
     others_centroid: Tensor
 
 
+class GroupMembership(NamedTuple):
+    """Who is grouped with whom: fixed while a scene is rolled out.
+
+    Attributes:
+        size: (S, A) real members of the agent's group, itself included (0 if none).
+        in_group: (S, A) bool: real and its group has at least two real members.
+        centroid_weights: (S, A, A) row α: 1/|G| on every member of α's group (zeros if none).
+        others_weights: (S, A, A) row α: 1/(|G| − 1) on the other members.
+    """
+
+    size: Tensor
+    in_group: Tensor
+    centroid_weights: Tensor
+    others_weights: Tensor
+
+
+def group_membership(agent_mask: Tensor, group_id: Tensor, dtype: torch.dtype) -> GroupMembership:
+    """Group sizes and centroid weights.
+
+    Args:
+        agent_mask: (S, A) bool; group_id: (S, A) integer group of each agent, ``-1``
+            (``contract.NO_GROUP``) for none.
+    """
+    member = agent_mask & (group_id >= 0)
+    same = member[:, :, None] & member[:, None, :] & (group_id[:, :, None] == group_id[:, None, :])
+    weight_all = same.to(dtype)
+    weight_others = (same & _not_self(agent_mask)[None]).to(dtype)
+    size = weight_all.sum(-1)
+    n_others = weight_others.sum(-1)
+    # C = Σ_β∈G x_β / |G|; counts floored at 1 for agents outside any group (masked later).
+    return GroupMembership(
+        size=size,
+        in_group=member & (n_others > 0),
+        centroid_weights=weight_all / size.clamp_min(1.0).unsqueeze(-1),
+        others_weights=weight_others / n_others.clamp_min(1.0).unsqueeze(-1),
+    )
+
+
+def group_centroids(pos: Tensor, membership: GroupMembership) -> GroupGeometry:
+    """Centroids of every agent's group at positions ``pos`` (S, A, 2) [m]."""
+    return GroupGeometry(
+        size=membership.size,
+        in_group=membership.in_group,
+        centroid=torch.matmul(membership.centroid_weights, pos),
+        others_centroid=torch.matmul(membership.others_weights, pos),
+    )
+
+
 def group_geometry(pos: Tensor, agent_mask: Tensor, group_id: Tensor) -> GroupGeometry:
-    """Group sizes and centroids.
+    """Group sizes and centroids (:func:`group_centroids` of :func:`group_membership`).
 
     Args:
         pos: (S, A, 2) positions [m]; agent_mask: (S, A) bool.
         group_id: (S, A) integer group of each agent, ``-1`` (``contract.NO_GROUP``) for none.
     """
-    member = agent_mask & (group_id >= 0)
-    same = member[:, :, None] & member[:, None, :] & (group_id[:, :, None] == group_id[:, None, :])
-    others = same & _not_self(pos)[None]
-    weight_all = same.to(pos.dtype)
-    weight_others = others.to(pos.dtype)
-    size = weight_all.sum(-1)
-    n_others = weight_others.sum(-1)
-    # C = Σ_β∈G x_β / |G|; the count is floored at 1 for agents outside any group (masked later).
-    centroid = torch.einsum("sab,sbd->sad", weight_all, pos) / size.clamp_min(1.0).unsqueeze(-1)
-    others_centroid = torch.einsum("sab,sbd->sad", weight_others, pos) / n_others.clamp_min(
-        1.0
-    ).unsqueeze(-1)
-    return GroupGeometry(
-        size=size,
-        in_group=member & (n_others > 0),
-        centroid=centroid,
-        others_centroid=others_centroid,
-    )
+    return group_centroids(pos, group_membership(agent_mask, group_id, pos.dtype))
 
 
 def rotation_into_view(
@@ -291,4 +352,20 @@ def rotation_into_view(
     # The cosine is clamped into [−1, 1]: rounding can push a dot of unit vectors just past it,
     # where acos is NaN.
     cos_angle = (heading * target_direction).sum(-1).clamp(-1.0, 1.0)
-    return torch.relu(torch.acos(cos_angle) - fov_half_angle_rad)
+    # ONNX Runtime has no double Acos kernel: acos runs in float32, then one Newton step on
+    # cos θ = c in the input's dtype brings it back to that precision (the float32 kernels of
+    # torch and ONNX Runtime may differ by an ulp; after the step both agree to ~1e-12 rad).
+    # Within 0.1 rad of 0 or π, where float32 loses digits and the step is ill-conditioned,
+    # the series acos(1 − t) = √(2t) (1 + t/12 + 3t²/160 + 5t³/896 + 35t⁴/18432 + O(t⁵)) is
+    # good to ~1e-12 rad instead.
+    angle = torch.acos(cos_angle.to(torch.float32)).to(cos_angle.dtype)
+    if cos_angle.dtype == torch.float64:
+        sin = torch.sin(angle)
+        usable = sin.abs() > 0.1
+        step = (torch.cos(angle) - cos_angle) / torch.where(usable, sin, 1.0)
+        t = (1.0 - cos_angle.abs()).clamp_min(0.0)
+        near_end = torch.sqrt(2.0 * t) * (
+            1.0 + t * (1.0 / 12.0 + t * (3.0 / 160.0 + t * (5.0 / 896.0 + t * 35.0 / 18432.0))))
+        series = torch.where(cos_angle > 0, near_end, math.pi - near_end)
+        angle = torch.where(usable, angle + step, series)
+    return torch.relu(angle - fov_half_angle_rad)

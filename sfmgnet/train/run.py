@@ -15,10 +15,11 @@ import torch
 
 import sfmgnet
 from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.contract import GOAL_DISTANCE_M
 from sfmgnet.nn.features import WINDOW_STEPS
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.sim.crowd import SyntheticCrowd
-from sfmgnet.train.samples import GOAL_DISTANCE_M, build_samples
+from sfmgnet.train.samples import build_samples
 from sfmgnet.train.staged import (
     PAPER_TEST_MSE,
     STAGES,
@@ -54,11 +55,14 @@ def train_model(data: Path, out: Path, config: TrainConfig, checkpoint: Path | N
     torch.manual_seed(config.seed)
     net = SFMGNet()
     if init is not None:
-        net.load_state_dict(torch.load(init, weights_only=True))
-        for stage in config.stages:
-            for layer in getattr(net, stage).modules():
-                if isinstance(layer, torch.nn.Linear):
-                    layer.reset_parameters()
+        # Stages trained again start fresh (their architecture may have changed); every other
+        # weight must come from ``init``.
+        kept = {key: value for key, value in torch.load(init, weights_only=True).items()
+                if key.split(".")[0] not in config.stages}
+        missing, unexpected = net.load_state_dict(kept, strict=False)
+        if unexpected or any(key.split(".")[0] not in config.stages for key in missing):
+            raise ValueError(f"--init: {init} does not match SFMGNet outside the stages "
+                             f"trained again (missing {missing}, unexpected {unexpected})")
     results = train_staged(net, train, dev, config, checkpoint, progress)
     for result in results:
         result.test_mse = evaluate_loss(net, test, result.stage)

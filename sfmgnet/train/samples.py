@@ -18,7 +18,7 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import ANNOTATION_STEP_S, FORCE_COMPONENTS
+from sfmgnet.contract import ANNOTATION_STEP_S, FORCE_COMPONENTS, GOAL_DISTANCE_M
 from sfmgnet.goals.tracker import GoalTracker
 from sfmgnet.nn.features import (
     NEIGHBOUR_SLOTS,
@@ -38,8 +38,6 @@ from sfmgnet.sim.crowd import SyntheticCrowd
 
 logger = logging.getLogger(__name__)
 
-#: The goal point handed to the network lies this far along e_α [m] (as at inference).
-GOAL_DISTANCE_M = 10.0
 #: Order of the target components on their axis: the four modules, then the total.
 TARGETS = ("goal", "obstacle", "pedestrian", "group", "total")
 

@@ -216,7 +216,7 @@ def test_components_sum_to_the_total_in_a_busy_scene():
     f = sfmg_forces(
         pos, torch.randn(3, 7, 2, dtype=DTYPE), torch.rand(3, 7, 2, dtype=DTYPE) * 4,
         torch.full((3, 7), 1.3, dtype=DTYPE), torch.rand(3, 7) > 0.2,
-        torch.randint(-1, 2, (3, 7)), segments([[0.0, -1.0], [4.0, -1.0]])._replace(
+        torch.randint(-1, 2, (3, 7)), Obstacles.empty(3, DTYPE)._replace(
             segments=torch.tensor([[[0.0, -1.0], [4.0, -1.0]]], dtype=DTYPE).expand(3, 1, 2, 2),
             segment_mask=torch.ones(3, 1, dtype=torch.bool)),
         P,

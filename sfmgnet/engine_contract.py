@@ -1,0 +1,63 @@
+"""The exported rollout graph's inputs and outputs (stdlib only: the exporter, the engine and
+the service all read this one definition).
+
+Shapes use the axis letters of :mod:`sfmgnet.contract`; S, A, M and C are dynamic. A = 1,
+fewer than nine neighbours, M = C = 0, one group holding everyone and a group of one are all
+valid inputs.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, PREDICTED_FORCES, SIM_STEP_S
+
+#: Positions in the observation window (n), at ``SIM_STEP_S``.
+WINDOW_STEPS: Final = 10
+#: Step of the returned horizon [s].
+OUTPUT_STEP_S: Final = ANNOTATION_STEP_S
+
+#: name → (shape, dtype, meaning), in the graph's input order.
+INPUTS: Final = {
+    "window": ("S, A, n, 2", "float64",
+               f"last {WINDOW_STEPS} positions of each agent at {SIM_STEP_S} s steps [m]"),
+    "agent_mask": ("S, A", "bool", "True for real agents, False for padding"),
+    "goal": ("S, A, 2", "float64", "goal point of each agent [m]"),
+    "group_id": ("S, A", "int64", "group of each agent within its scene, -1 for none"),
+    "segments": ("S, M, 2, 2", "float64", "wall segments, two end points each [m]"),
+    "segment_mask": ("S, M", "bool", "True for real segments"),
+    "circles": ("S, C, 3", "float64", "round obstacles (x, y, radius) [m]"),
+    "circle_mask": ("S, C", "bool", "True for real circles"),
+    "module_mask": ("4", "float64", "1/0 per module: goal, obstacle, pedestrian, group"),
+}
+#: name → (shape, dtype, meaning), in the graph's output order.
+OUTPUTS: Final = {
+    "positions": ("S, A, 12, 2", "float64", f"predicted positions every {OUTPUT_STEP_S} s [m]"),
+    "velocities": ("S, A, 12, 2", "float64", "velocities at the same instants [m/s]"),
+    "forces": ("S, A, 12, 5, 2", "float64",
+               f"accelerations {', '.join(PREDICTED_FORCES)} at the start of each step [m/s²]"),
+}
+INPUT_NAMES: Final = tuple(INPUTS)
+OUTPUT_NAMES: Final = tuple(OUTPUTS)
+
+#: Dynamic axes of every input and output, as torch.onnx.export takes them.
+DYNAMIC_AXES: Final = {
+    **{name: {0: "S", 1: "A"} for name in ("window", "agent_mask", "goal", "group_id",
+                                           "positions", "velocities", "forces")},
+    "segments": {0: "S", 1: "M"}, "segment_mask": {0: "S", 1: "M"},
+    "circles": {0: "S", 1: "C"}, "circle_mask": {0: "S", 1: "C"},
+}
+
+
+def contract_description() -> dict[str, object]:
+    """The contract as JSON-ready data (stored in the graph's metadata and the model card)."""
+    return {
+        "inputs": {k: {"shape": s, "dtype": d, "meaning": m} for k, (s, d, m) in INPUTS.items()},
+        "outputs": {k: {"shape": s, "dtype": d, "meaning": m}
+                    for k, (s, d, m) in OUTPUTS.items()},
+        "dt_s": SIM_STEP_S,
+        "output_step_s": OUTPUT_STEP_S,
+        "horizon_steps": HORIZON_STEPS,
+        "window_steps": WINDOW_STEPS,
+        "forces": list(PREDICTED_FORCES),
+    }
