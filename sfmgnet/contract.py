@@ -19,8 +19,11 @@ SCHEMA_VERSION: Final = "1"
 #: Integration step of the simulator and of the network's rollout [s].
 SIM_STEP_S: Final = 0.1
 
-#: Annotation step of the ETH/UCY recordings [s].
+#: Annotation step of the ETH/UCY recordings [s], and the step of every predicted horizon.
 ANNOTATION_STEP_S: Final = 0.4
+
+#: Predicted steps of a horizon (4.8 s at ``ANNOTATION_STEP_S``).
+HORIZON_STEPS: Final = 12
 
 #: Names of the force components of Eq. 10, in the order they are stored on the force axis.
 FORCE_COMPONENTS: Final = ("goal", "obstacle", "pedestrian", "group", "noise")
@@ -31,3 +34,14 @@ NO_GROUP: Final = -1
 #: Per-force breakdown a predictor returns for each predicted step, in this order on its axis:
 #: the four modelled forces and their recombined total (what moved the agent).
 PREDICTED_FORCES: Final = ("goal", "obstacle", "pedestrian", "group", "total")
+
+#: The goal point handed to the network lies this far along e_α [m], in training and at
+#: inference alike (only its direction matters to the forces).
+GOAL_DISTANCE_M: Final = 10.0
+
+#: Where a rollout's goal direction comes from: the IMM's e_α, the last observed heading, or
+#: the mean heading over the last three observed steps (the direction cv3 extrapolates).
+GOAL_SOURCES: Final = ("imm", "heading", "heading3")
+#: The network predictors' default goal source: the 1.2 s heading, which measured better than
+#: the IMM on every real scene (docs/experiments.md); the IMM stays selectable.
+DEFAULT_GOAL_SOURCE: Final = "heading3"

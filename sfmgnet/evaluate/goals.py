@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import NO_GROUP
+from sfmgnet.contract import GOAL_SOURCES, NO_GROUP
 from sfmgnet.data.base import Recording, Tracks
 from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
@@ -193,16 +193,22 @@ def synthetic_windows(crowd_arrays: dict[str, np.ndarray], runs: np.ndarray, sim
     return concatenate([b for b in batches if b.n_scenes], "synthetic")
 
 
-def goal_points(windows: WindowBatch, config: GoalConfig, use_imm: bool,
+def goal_points(windows: WindowBatch, config: GoalConfig, source: str,
                 distance_m: float) -> np.ndarray:
     """The goal point handed to a rollout, (S, A, 2) [m]: ``distance_m`` ahead of each agent's
-    last observed position along the IMM's e_α (with the scene's destinations and the observed
-    social forces), or along the last observed heading when ``use_imm`` is False or the IMM
-    could not start the track."""
+    last observed position along its goal direction (``contract.GOAL_SOURCES``). ``"imm"``
+    runs the IMM with the scene's destinations and the observed social forces and falls back
+    to the last heading where the IMM could not start the track.
+    """
+    if source not in GOAL_SOURCES:
+        raise ValueError(f"goal source {source!r}; known: {', '.join(GOAL_SOURCES)}")
     now = windows.history[:, :, OBS_STEPS - 1]
-    last = now - windows.history[:, :, OBS_STEPS - 2]
+    steps = 3 if source == "heading3" else 1
+    last = now - windows.history[:, :, OBS_STEPS - 1 - steps]
+    known_before = windows.history_mask[:, :, OBS_STEPS - 1 - steps]
+    last = np.where(known_before[..., None], last, now - windows.history[:, :, OBS_STEPS - 2])
     heading = last / np.maximum(np.linalg.norm(last, axis=-1, keepdims=True), 1e-9)
-    if use_imm:
+    if source == "imm":
         direction, _ = window_goal_directions(windows, config, use_destinations=True,
                                               social=observed_social_accelerations(windows))
         known = np.linalg.norm(direction, axis=-1, keepdims=True) > 0

@@ -5,9 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M
+from sfmgnet.engine import Engine
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
 from sfmgnet.evaluate.windows import WindowBatch
@@ -15,14 +18,14 @@ from sfmgnet.nn.features import interpolate_window
 from sfmgnet.nn.modules import ABLATIONS, SFMGNet
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.physics.forces import Obstacles
-from sfmgnet.train.samples import GOAL_DISTANCE_M
 
 #: Default location of the shipped weights.
 DEFAULT_MODEL = Path("models/sfmgnet.pt")
 
 
-def load_network(path: Path) -> SFMGNet:
-    """SFMGNet with the weights at ``path`` (a state dict from `sfmgnet train`).
+def load_network(path: Path, dtype: torch.dtype = torch.float64) -> SFMGNet:
+    """SFMGNet with the weights at ``path`` (a state dict from `sfmgnet train`), in ``dtype``:
+    inference runs in double, like the exported graph (training runs in float32).
 
     Raises:
         FileNotFoundError, ValueError: no such file, or weights of another architecture.
@@ -34,15 +37,37 @@ def load_network(path: Path) -> SFMGNet:
         net.load_state_dict(torch.load(path, weights_only=True))
     except (RuntimeError, KeyError) as error:
         raise ValueError(f"--model: {path} does not hold SFMGNet weights: {error}") from error
-    return net.eval()
+    return net.to(dtype).eval()
+
+
+def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: str,
+                   ablation: str = "full") -> dict[str, np.ndarray]:
+    """A WindowBatch in the rollout graph's input format (``engine_contract.INPUTS``): the
+    0.4 s history interpolated to the 0.1 s window, the goal point 10 m along the chosen goal
+    direction. The torch predictor and the ONNX one both start from this."""
+    window = interpolate_window(torch.as_tensor(windows.history, dtype=torch.float64),
+                                torch.as_tensor(windows.history_mask), windows.step_s)
+    goal = goal_points(windows, goal_config, goal_source, GOAL_DISTANCE_M)
+    return {
+        "window": window.numpy().astype(np.float64),
+        "agent_mask": windows.agent_mask.astype(bool),
+        "goal": goal.astype(np.float64),
+        "group_id": windows.group_id.astype(np.int64),
+        "segments": windows.segments.astype(np.float64),
+        "segment_mask": windows.segment_mask.astype(bool),
+        "circles": windows.circles.astype(np.float64),
+        "circle_mask": windows.circle_mask.astype(bool),
+        "module_mask": np.asarray(ABLATIONS[ablation], np.float64),
+    }
 
 
 @dataclass
 class SFMGNetPredictor:
-    """The network rolled out from each scene's observed state.
+    """The network rolled out from each scene's observed state, in torch.
 
     The 0.4 s history is interpolated to the 0.1 s window; the goal point lies 10 m along the
-    IMM's e_α (with the scene's destinations and the observed social forces, as in training).
+    goal direction (by default the IMM's e_α with the scene's destinations and the observed
+    social forces, as in training).
     """
 
     net: SFMGNet
@@ -50,27 +75,54 @@ class SFMGNetPredictor:
     ablation: str = "full"
     params: SFMGParams = field(default_factory=SFMGParams)
     goal_config: GoalConfig = field(default_factory=GoalConfig)
+    goal_source: str = DEFAULT_GOAL_SOURCE
 
     def predict(self, windows: WindowBatch) -> Prediction:
-        dtype = torch.float32
-        history = torch.as_tensor(windows.history, dtype=dtype)
-        mask = torch.as_tensor(windows.agent_mask)
-        window = interpolate_window(history, torch.as_tensor(windows.history_mask),
-                                    windows.step_s)
-        goal = goal_points(windows, self.goal_config, use_imm=True, distance_m=GOAL_DISTANCE_M)
-        obstacles = Obstacles(
-            torch.as_tensor(windows.segments, dtype=dtype), torch.as_tensor(windows.segment_mask),
-            torch.as_tensor(windows.circles, dtype=dtype), torch.as_tensor(windows.circle_mask))
+        x = {k: torch.from_numpy(v) for k, v in network_inputs(
+            windows, self.goal_config, self.goal_source, self.ablation).items()}
+        obstacles = Obstacles(x["segments"], x["segment_mask"], x["circles"], x["circle_mask"])
         with torch.no_grad():
-            result = network_rollout(self.net, window, mask, torch.as_tensor(goal, dtype=dtype),
-                                     torch.as_tensor(windows.group_id), obstacles,
-                                     torch.tensor(ABLATIONS[self.ablation]), self.params)
+            result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
+                                     x["group_id"], obstacles, x["module_mask"], self.params)
         return Prediction(result.positions.double().numpy(), result.forces.double().numpy())
 
 
-def network_predictors(model: Path) -> dict[str, SFMGNetPredictor]:
-    """sfmgnet and its ablations sfmgnet-att, -abr, -abrpr, all from one set of weights."""
+@dataclass
+class SFMGNetONNXPredictor:
+    """The exported graph in ONNX Runtime (through :class:`sfmgnet.engine.Engine`), on the very
+    inputs :class:`SFMGNetPredictor` builds."""
+
+    engine: Engine
+    name: str = "sfmgnet-onnx"
+    ablation: str = "full"
+    goal_config: GoalConfig = field(default_factory=GoalConfig)
+    goal_source: str = DEFAULT_GOAL_SOURCE
+    #: Scenes per call (an evaluation has hundreds to thousands of scenes).
+    chunk_scenes: int = 256
+
+    def predict(self, windows: WindowBatch) -> Prediction:
+        x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation)
+        positions, forces = [], []
+        for start in range(0, windows.n_scenes, self.chunk_scenes):
+            part = {k: (v if k == "module_mask" else v[start:start + self.chunk_scenes])
+                    for k, v in x.items()}
+            p, _, f = self.engine.run_padded(part)
+            positions.append(p)
+            forces.append(f)
+        return Prediction(np.concatenate(positions).astype(np.float64),
+                          np.concatenate(forces).astype(np.float64))
+
+
+def network_predictors(model: Path, goal_source: str = DEFAULT_GOAL_SOURCE,
+                       teacher_forced: bool = False
+                       ) -> dict[str, SFMGNetPredictor]:
+    """sfmgnet and its ablations sfmgnet-att, -abr, -abrpr, all from one set of weights, as
+    honest rollouts or (``teacher_forced``) under the paper's protocol."""
+    from sfmgnet.evaluate.teacher_forced import TeacherForcedSFMGNet
+
     net = load_network(model)
     names = {"sfmgnet": "full", "sfmgnet-att": "att", "sfmgnet-abr": "abr",
              "sfmgnet-abrpr": "abrpr"}
-    return {name: SFMGNetPredictor(net, name, ablation) for name, ablation in names.items()}
+    kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
+    return {name: kind(net, name, ablation, goal_source=goal_source)
+            for name, ablation in names.items()}

@@ -105,8 +105,7 @@ class SFMGBaseline:
         velocity = last / windows.step_s
         speed = np.linalg.norm(mean3, axis=-1) / windows.step_s
         now = windows.history[:, :, OBS_STEPS - 1]
-        goal = goal_points(windows, self.goal_config, self.goal_source == "imm",
-                           self.goal_distance_m)
+        goal = goal_points(windows, self.goal_config, self.goal_source, self.goal_distance_m)
         return self._roll(windows, now, velocity, goal, speed, dtype)
 
     def _roll(self, windows: WindowBatch, now: np.ndarray, velocity: np.ndarray,

@@ -72,7 +72,7 @@ def test_evaluate_cli_json_contract(data_root, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "| average |" in printed and "unavailable" in printed
     results = json.loads(out.read_text())
-    assert results["protocol"] == {"obs": 8, "pred": 12, "step_s": 0.4}
+    assert results["protocol"] == {"obs": 8, "pred": 12, "step_s": 0.4, "name": "rollout"}
     assert set(results["scenes"]) == {"eth", "zara01"}
     assert results["unavailable"] == ["hotel"]
     for scene in ("eth", "zara01"):
