@@ -1,0 +1,140 @@
+"""Export the whole SFMGNet rollout to ONE ONNX graph: features, the four modules, the
+recombination and the 48-step integration are traced from the very code training and the torch
+predictor run (``sfmgnet.nn.rollout.network_rollout``); nothing is re-implemented here.
+
+The graph's input/output contract lives in :mod:`sfmgnet.engine_contract` (torch-free), so the
+engine and the service read the same names and shapes this module writes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnx
+import torch
+from torch import Tensor, nn
+
+import sfmgnet
+from sfmgnet.config import SFMGParams
+from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.engine_contract import (
+    DYNAMIC_AXES,
+    HORIZON_STEPS,
+    INPUT_NAMES,
+    OUTPUT_NAMES,
+    OUTPUT_STEP_S,
+    contract_description,
+)
+from sfmgnet.nn.features import WINDOW_STEPS
+from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.physics.forces import Obstacles
+
+#: ONNX opset of the exported graph.
+OPSET = 17
+
+
+class RolloutGraph(nn.Module):
+    """The exported function: (window, agent_mask, goal, group_id, segments, segment_mask,
+    circles, circle_mask, module_mask) → (positions, velocities, forces)."""
+
+    def __init__(self, net: SFMGNet, params: SFMGParams | None = None) -> None:
+        super().__init__()
+        self.net = net.eval()
+        self.params = params or SFMGParams()
+
+    def forward(self, window: Tensor, agent_mask: Tensor, goal: Tensor, group_id: Tensor,
+                segments: Tensor, segment_mask: Tensor, circles: Tensor, circle_mask: Tensor,
+                module_mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        result = network_rollout(self.net, window, agent_mask, goal, group_id,
+                                 Obstacles(segments, segment_mask, circles, circle_mask),
+                                 module_mask, self.params)
+        return result.positions, result.velocities, result.forces
+
+
+def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int,
+                   seed: int = 0) -> dict[str, np.ndarray]:
+    """A random but plausible batch in the graph's input format: walkers at 0.5–1.8 m/s in a
+    10 m square, a third of them in groups, random walls and pillars."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(-5, 5, (n_scenes, n_agents, 1, 2))
+    speed = rng.uniform(0.5, 1.8, (n_scenes, n_agents, 1, 1))
+    angle = rng.uniform(-np.pi, np.pi, (n_scenes, n_agents, 1, 1))
+    heading = np.concatenate([np.cos(angle), np.sin(angle)], axis=-1)
+    t = (np.arange(WINDOW_STEPS) * SIM_STEP_S)[None, None, :, None]
+    window = start + speed * heading * t + rng.normal(0, 0.01, (n_scenes, n_agents,
+                                                                 WINDOW_STEPS, 2))
+    goal = window[:, :, -1] + 10.0 * heading[:, :, 0]
+    group_id = np.where(rng.random((n_scenes, n_agents)) < 0.33,
+                        rng.integers(0, 3, (n_scenes, n_agents)), -1)
+    segments = rng.uniform(-8, 8, (n_scenes, n_segments, 2, 2))
+    circles = np.concatenate([rng.uniform(-8, 8, (n_scenes, n_circles, 2)),
+                              rng.uniform(0.1, 0.8, (n_scenes, n_circles, 1))], axis=-1)
+    agent_mask = np.ones((n_scenes, n_agents), dtype=bool)
+    if n_agents > 1:  # some padding
+        agent_mask[:, -1] = rng.random(n_scenes) < 0.7
+    return {
+        "window": window.astype(np.float64),
+        "agent_mask": agent_mask,
+        "goal": goal.astype(np.float64),
+        "group_id": group_id.astype(np.int64),
+        "segments": segments.astype(np.float64),
+        "segment_mask": rng.random((n_scenes, n_segments)) < 0.9,
+        "circles": circles.astype(np.float64),
+        "circle_mask": rng.random((n_scenes, n_circles)) < 0.9,
+        "module_mask": np.ones(4, dtype=np.float64),
+    }
+
+
+def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The torch model's outputs on graph-format inputs (the parity reference)."""
+    with torch.no_grad():
+        outputs = graph(*(torch.from_numpy(inputs[name]) for name in INPUT_NAMES))
+    return tuple(o.numpy() for o in outputs)  # type: ignore[return-value]
+
+
+def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Export the weights at ``weights`` to ``out`` with the graph metadata; returns it.
+
+    Args:
+        card: the training card (``sfmgnet.train.json``) whose data hash and metrics go into the
+            metadata, if known.
+    """
+    from sfmgnet.evaluate.network_predictor import load_network
+
+    net = load_network(weights)
+    graph = RolloutGraph(net)
+    example = example_inputs(2, 5, 3, 1)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # tracer warnings on shape-constant Python ints
+        torch.onnx.export(graph, tuple(torch.from_numpy(example[n]) for n in INPUT_NAMES),
+                          str(out), dynamo=False, opset_version=OPSET,
+                          input_names=list(INPUT_NAMES), output_names=list(OUTPUT_NAMES),
+                          dynamic_axes=DYNAMIC_AXES, do_constant_folding=True)
+    model = onnx.load(str(out))
+    card = card or {}
+    metadata = {
+        "model": "sfmgnet",
+        "version": sfmgnet.__version__,
+        "weights_sha256": hashlib.sha256(weights.read_bytes()).hexdigest(),
+        "training_data_sha256": card.get("training_data", {}).get("content_sha256", "unknown"),
+        "dt_s": str(SIM_STEP_S),
+        "output_step_s": str(OUTPUT_STEP_S),
+        "horizon_steps": str(HORIZON_STEPS),
+        "window_steps": str(WINDOW_STEPS),
+        "input_contract": json.dumps(contract_description()),
+    }
+    onnx.helper.set_model_props(model, metadata)
+    model.producer_name = "sfmgnet"
+    model.doc_string = ("SFMGNet rollout: features, modules, recombination and 48 steps of "
+                        "0.1 s integration in one graph.")
+    onnx.save(model, str(out))
+    metadata["nodes"] = len(model.graph.node)
+    return metadata

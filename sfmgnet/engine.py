@@ -1,0 +1,218 @@
+"""The inference engine: the exported rollout graph in ONNX Runtime, for the service and for
+``sfmgnet evaluate --predictors sfmgnet-onnx``. Importing this module never imports torch.
+
+It loads the model and checks it against its card (file hash and input contract), sets the
+thread counts, warms up, and pads and batches many scenes into few calls.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+
+from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
+from sfmgnet.engine_contract import INPUT_NAMES, OUTPUT_NAMES, WINDOW_STEPS, contract_description
+
+logger = logging.getLogger(__name__)
+
+#: The shipped model and its card.
+DEFAULT_ONNX = Path("models/sfmgnet.onnx")
+#: All four modules on.
+ALL_MODULES = (1.0, 1.0, 1.0, 1.0)
+
+
+class ModelCardError(ValueError):
+    """The model file and its card do not belong together, or the card is unusable."""
+
+
+@dataclass(frozen=True)
+class SceneInput:
+    """One scene in world coordinates [m].
+
+    Attributes:
+        window: (A, n, 2) each agent's last n = 10 positions at 0.1 s steps, the last "now".
+        goal: (A, 2) goal point of each agent.
+        group_id: (A,) int group within the scene, −1 for none (None: nobody grouped).
+        segments: (M, 2, 2) wall segments (None: none); circles: (C, 3) ``(x, y, r)``.
+    """
+
+    window: np.ndarray
+    goal: np.ndarray
+    group_id: np.ndarray | None = None
+    segments: np.ndarray | None = None
+    circles: np.ndarray | None = None
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.window.shape[0])
+
+
+@dataclass(frozen=True)
+class ScenePrediction:
+    """positions (A, 12, 2) [m], velocities (A, 12, 2) [m/s] and forces (A, 12, 5, 2) [m/s²]
+    in ``contract.PREDICTED_FORCES`` order, every 0.4 s."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    forces: np.ndarray
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def card_path_for(model_path: Path) -> Path:
+    """The card sits beside the model: ``sfmgnet.onnx`` → ``sfmgnet.json``."""
+    return model_path.with_suffix(".json")
+
+
+def _check_scene(index: int, scene: SceneInput) -> None:
+    a = scene.n_agents
+    expected = {"window": (a, WINDOW_STEPS, 2), "goal": (a, 2)}
+    if scene.group_id is not None:
+        expected["group_id"] = (a,)
+    for name, shape in expected.items():
+        value = np.asarray(getattr(scene, name))
+        if value.shape != shape:
+            raise ValueError(f"scenes[{index}].{name}: shape {value.shape}, expected {shape}")
+    if a < 1:
+        raise ValueError(f"scenes[{index}]: no agents")
+    for name, tail in (("segments", (2, 2)), ("circles", (3,))):
+        value = getattr(scene, name)
+        if value is not None and np.asarray(value).shape[1:] != tail:
+            raise ValueError(f"scenes[{index}].{name}: shape {np.asarray(value).shape}, "
+                             f"expected (n, {', '.join(map(str, tail))})")
+
+
+def pad_scenes(scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES
+               ) -> dict[str, np.ndarray]:
+    """Stack scenes into one padded batch in the graph's input format."""
+    for i, scene in enumerate(scenes):
+        _check_scene(i, scene)
+    n = len(scenes)
+    a = max(s.n_agents for s in scenes)
+    m = max((0 if s.segments is None else len(s.segments)) for s in scenes)
+    c = max((0 if s.circles is None else len(s.circles)) for s in scenes)
+    batch = {
+        "window": np.zeros((n, a, WINDOW_STEPS, 2), np.float64),
+        "agent_mask": np.zeros((n, a), bool),
+        "goal": np.zeros((n, a, 2), np.float64),
+        "group_id": np.full((n, a), -1, np.int64),
+        "segments": np.zeros((n, m, 2, 2), np.float64),
+        "segment_mask": np.zeros((n, m), bool),
+        "circles": np.zeros((n, c, 3), np.float64),
+        "circle_mask": np.zeros((n, c), bool),
+        "module_mask": np.asarray(module_mask, np.float64),
+    }
+    for i, scene in enumerate(scenes):
+        k = scene.n_agents
+        batch["window"][i, :k] = scene.window
+        batch["agent_mask"][i, :k] = True
+        batch["goal"][i, :k] = scene.goal
+        if scene.group_id is not None:
+            batch["group_id"][i, :k] = scene.group_id
+        if scene.segments is not None and len(scene.segments):
+            batch["segments"][i, :len(scene.segments)] = scene.segments
+            batch["segment_mask"][i, :len(scene.segments)] = True
+        if scene.circles is not None and len(scene.circles):
+            batch["circles"][i, :len(scene.circles)] = scene.circles
+            batch["circle_mask"][i, :len(scene.circles)] = True
+    return batch
+
+
+class Engine:
+    """One ONNX Runtime session over the exported rollout.
+
+    Args:
+        model_path: the ``.onnx`` file; its card (``.json`` beside it) must name its sha256.
+        threads: intra-op threads (1 gives the steadiest single-scene latency here).
+        max_batch_agents: padded agents (S × A) per call when batching many scenes.
+        warm_up: run two small batches at load so the first request is not the slow one.
+    """
+
+    def __init__(self, model_path: Path = DEFAULT_ONNX, threads: int = 1,
+                 max_batch_agents: int = 2048, warm_up: bool = True) -> None:
+        model_path = Path(model_path)
+        if not model_path.is_file():
+            raise FileNotFoundError(f"model: no such file: {model_path} (run `sfmgnet export`)")
+        card_path = card_path_for(model_path)
+        if not card_path.is_file():
+            raise ModelCardError(f"model card: no such file: {card_path}")
+        try:
+            self.card: dict[str, Any] = json.loads(card_path.read_text())
+        except json.JSONDecodeError as error:
+            raise ModelCardError(f"model card {card_path}: not JSON: {error}") from error
+        digest = file_sha256(model_path)
+        if self.card.get("onnx_sha256") != digest:
+            raise ModelCardError(f"model card {card_path} names sha256 "
+                                 f"{self.card.get('onnx_sha256')}, but {model_path} has {digest}")
+        if self.card.get("contract") != contract_description():
+            raise ModelCardError(f"model card {card_path}: its input contract differs from this "
+                                 "code's (export the model again)")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.session = ort.InferenceSession(str(model_path), options,
+                                            providers=["CPUExecutionProvider"])
+        names = tuple(i.name for i in self.session.get_inputs())
+        if names != INPUT_NAMES:
+            raise ModelCardError(f"model {model_path}: inputs {names}, expected {INPUT_NAMES}")
+        self.model_path, self.sha256, self.threads = model_path, digest, threads
+        self.max_batch_agents = max_batch_agents
+        self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+        self.ready = False
+        if warm_up:
+            self.warm_up()
+
+    def warm_up(self) -> float:
+        """Run an A = 1 and an A = 20 scene; returns the seconds it took."""
+        started = time.perf_counter()
+        rng = np.random.default_rng(0)
+        for n_agents in (1, 20):
+            window = np.cumsum(rng.normal(0, 0.1, (n_agents, WINDOW_STEPS, 2)), axis=1)
+            self.predict([SceneInput(window, window[:, -1] + 5.0)])
+        self.ready = True
+        return time.perf_counter() - started
+
+    def run_padded(self, batch: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """The graph on an already padded batch: (positions, velocities, forces)."""
+        return tuple(self.session.run(list(OUTPUT_NAMES), batch))
+
+    def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES
+                ) -> list[ScenePrediction]:
+        """Predict every scene; scenes of similar size share a padded call."""
+        if not scenes:
+            return []
+        order = sorted(range(len(scenes)), key=lambda i: scenes[i].n_agents)
+        results: list[ScenePrediction | None] = [None] * len(scenes)
+        start = 0
+        while start < len(order):
+            stop = start + 1
+            # Grow the chunk while its padded size stays within max_batch_agents.
+            while stop < len(order) and (stop + 1 - start) * scenes[order[stop]].n_agents \
+                    <= self.max_batch_agents:
+                stop += 1
+            chunk = [scenes[i] for i in order[start:stop]]
+            positions, velocities, forces = self.run_padded(pad_scenes(chunk, module_mask))
+            for j, i in enumerate(order[start:stop]):
+                k = scenes[i].n_agents
+                results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k])
+            start = stop
+        return results  # type: ignore[return-value]
+
+    def describe(self) -> dict[str, Any]:
+        """The model card with what this process loaded."""
+        return {**self.card, "loaded": {"path": str(self.model_path), "sha256": self.sha256,
+                                        "threads": self.threads, "ready": self.ready,
+                                        "horizon_steps": HORIZON_STEPS,
+                                        "forces": list(PREDICTED_FORCES)}}
