@@ -8,19 +8,18 @@ BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench-sim bench-imm clean
+.PHONY: run test lint bench-sim bench-imm bench-engine export openapi clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[train,plot,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[serve,train,plot,dev]"
 	touch $@
 
-# Until the service exists, the main job there is: simulate a small crowd and draw one run.
+# Serve the shipped model (models/sfmgnet.onnx): Swagger UI at http://127.0.0.1:8000/docs.
 run: $(STAMP)
-	$(BIN)/sfmgnet simulate --sims 20 --out data/demo.npz
-	$(BIN)/sfmgnet plot-sim --data data/demo.npz --run 0 --out data/demo_run0.png
+	$(BIN)/sfmgnet serve --host 127.0.0.1 --port 8000 --model models/sfmgnet.onnx
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -33,6 +32,16 @@ bench-sim: $(STAMP)
 
 bench-imm: $(STAMP)
 	$(BIN)/python benchmarks/bench_imm.py
+
+bench-engine: $(STAMP)
+	$(BIN)/python benchmarks/bench_engine.py
+
+# Re-export the shipped weights (parity checked against torch; needs the data for eth).
+export: $(STAMP)
+	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet.onnx
+
+openapi: $(STAMP)
+	$(BIN)/sfmgnet openapi --out openapi.yaml
 
 clean:
 	rm -rf $(VENV) data .pytest_cache .ruff_cache

@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from sfmgnet import __version__
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
 
 logger = logging.getLogger("sfmgnet")
 
@@ -151,18 +152,35 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from sfmgnet.evaluate.windows import scene_windows
 
     root = _data_root(args)
-    known: dict[str, object] = dict(baseline_predictors())
-    if any(name.startswith("sfmgnet") for name in args.predictors):
+    teacher_forced = args.protocol == "teacher-forced"
+    if teacher_forced:
+        from sfmgnet.evaluate.teacher_forced import TeacherForcedConstantVelocity
+
+        known: dict[str, object] = {"cv": TeacherForcedConstantVelocity()}
+    else:
+        known = dict(baseline_predictors())
+    network_names = ["sfmgnet", "sfmgnet-att", "sfmgnet-abr", "sfmgnet-abrpr"]
+    all_names = [*network_names, "sfmgnet-onnx"]
+    if any(name in network_names for name in args.predictors):
         from sfmgnet.evaluate.network_predictor import network_predictors
 
         try:
-            known.update(network_predictors(args.model))
+            known.update(network_predictors(args.model, args.goal_source, teacher_forced))
         except (FileNotFoundError, ValueError) as error:
             raise CommandError(str(error)) from error
+    if "sfmgnet-onnx" in args.predictors and not teacher_forced:
+        from sfmgnet.engine import Engine
+        from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor
+
+        try:
+            engine = Engine(args.onnx_model, threads=2, warm_up=False)
+        except (FileNotFoundError, ValueError) as error:
+            raise CommandError(f"--onnx-model: {error}") from error
+        known["sfmgnet-onnx"] = SFMGNetONNXPredictor(engine, goal_source=args.goal_source)
     if unknown := [name for name in args.predictors if name not in known]:
-        raise CommandError(f"--predictors: unknown {', '.join(unknown)}; known: "
-                           f"{', '.join(known)}, sfmgnet, sfmgnet-att, sfmgnet-abr, "
-                           "sfmgnet-abrpr")
+        names = list(known) + [n for n in all_names if n not in known]
+        raise CommandError(f"--predictors: unknown {', '.join(unknown)} under the "
+                           f"{args.protocol} protocol; known: {', '.join(names)}")
     scenes, unavailable = {}, []
     for name in [n for n in args.scenes if n != "none"]:
         try:
@@ -181,6 +199,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
                            "--synthetic")
     results = evaluate(scenes, [known[name] for name in args.predictors])
     results["unavailable"] = unavailable
+    results["protocol"]["name"] = args.protocol
+    if teacher_forced:
+        print("TEACHER-FORCED (the paper's protocol: every step is given the true velocity and "
+              "the true neighbours; not a forecast)")
     print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
     print(format_table(results))
     print()
@@ -346,6 +368,154 @@ def cmd_train(args: argparse.Namespace) -> None:
     print(f"time: {card['seconds']['total']:.0f} s")
 
 
+def cmd_export(args: argparse.Namespace) -> None:
+    """Export the whole rollout to ONNX, check parity against torch, write the model card."""
+    import json
+
+    try:
+        from model_export.onnx_export import OPSET, RolloutGraph, export_rollout
+        from model_export.parity import compare, random_batches
+    except ImportError as error:
+        raise CommandError(f"export needs the 'train' extra ({error.name} is missing)") from error
+    from sfmgnet.engine import Engine, card_path_for, file_sha256
+    from sfmgnet.evaluate.network_predictor import load_network, network_inputs
+
+    if not args.model.is_file():
+        raise CommandError(f"--model: no such file: {args.model}")
+    if args.out.suffix != ".onnx":
+        raise CommandError(f"--out: {args.out} must end in .onnx (its card is the .json beside)")
+    training_card_path = args.model.with_suffix(".train.json")
+    training_card = (json.loads(training_card_path.read_text())
+                     if training_card_path.is_file() else {})
+    try:
+        metadata = export_rollout(args.model, args.out, training_card)
+    except ValueError as error:
+        raise CommandError(str(error)) from error
+    from sfmgnet.engine_contract import contract_description
+
+    card = {
+        "model": "sfmgnet",
+        "version": metadata["version"],
+        "onnx": args.out.name,
+        "onnx_sha256": file_sha256(args.out),
+        "weights": str(args.model),
+        "weights_sha256": metadata["weights_sha256"],
+        "training_data_sha256": metadata["training_data_sha256"],
+        "opset": OPSET,
+        "nodes": metadata["nodes"],
+        "contract": contract_description(),
+        "training": {name: {k: v for k, v in row.items() if k.endswith("mse")}
+                     for name, row in training_card.get("stages", {}).items()},
+        "goal_source": args.goal_source,
+        "parity": {},
+    }
+    card_path = card_path_for(args.out)
+    card_path.write_text(json.dumps(card, indent=2) + "\n")
+    engine = Engine(args.out, warm_up=False)
+    graph = RolloutGraph(load_network(args.model))
+    parity = {"random": compare(graph, engine, random_batches(args.parity_scenes, args.seed))}
+    logger.info("parity on %d random scenes: %s", args.parity_scenes, parity["random"])
+    if args.parity_scene != "none":
+        from sfmgnet.config import GoalConfig
+        from sfmgnet.data import SceneUnavailableError, load_scene
+        from sfmgnet.evaluate.windows import scene_windows
+
+        try:
+            windows = scene_windows(load_scene(_data_root(args), args.parity_scene))
+        except SceneUnavailableError as error:
+            raise CommandError(str(error)) from error
+        inputs = network_inputs(windows, GoalConfig(), args.goal_source)
+        chunks = [{k: (v if k == "module_mask" else v[i:i + 256]) for k, v in inputs.items()}
+                  for i in range(0, windows.n_scenes, 256)]
+        parity[args.parity_scene] = {**compare(graph, engine, chunks),
+                                     "windows": windows.n_windows}
+    card["parity"] = parity
+    card_path.write_text(json.dumps(card, indent=2) + "\n")
+    worst = max(max(p["positions_m"], p["forces_mps2"]) for p in parity.values())
+    print(f"wrote {args.out} ({metadata['nodes']} nodes) and {card_path}")
+    for name, row in parity.items():
+        print(f"parity {name}: {row['scenes']} scenes, max |ORT - torch| positions "
+              f"{row['positions_m']:.2e} m, forces {row['forces_mps2']:.2e} m/s²")
+    if worst > args.tolerance:
+        raise CommandError(f"parity: largest difference {worst:.2e} exceeds --tolerance "
+                           f"{args.tolerance:.0e}")
+
+
+def cmd_serve(args: argparse.Namespace) -> None:
+    """Serve the exported model over HTTP (the only place the library starts the service)."""
+    import uvicorn
+
+    from service.app import create_app
+    from service.settings import Settings, read_api_keys
+
+    if not args.model.is_file():
+        raise CommandError(f"--model: no such file: {args.model} (run `sfmgnet export`)")
+    if args.workers != 1:
+        raise CommandError("--workers: the in-memory session store lives in one process; "
+                           "several workers would each see different sessions")
+    try:
+        keys = read_api_keys(args.api_keys_file)
+    except OSError as error:
+        raise CommandError(f"--api-keys-file: {error}") from error
+    settings = Settings.from_env(model_path=args.model, api_keys=keys)
+    if keys:
+        logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="info",
+                timeout_graceful_shutdown=10)
+
+
+def cmd_openapi(args: argparse.Namespace) -> None:
+    """Write the app's OpenAPI schema (the committed openapi.yaml)."""
+    import yaml
+
+    from service.app import create_app
+
+    schema = create_app().openapi()
+    args.out.write_text(yaml.safe_dump(schema, sort_keys=False, allow_unicode=True))
+    print(f"wrote {args.out}")
+
+
+def cmd_replay(args: argparse.Namespace) -> None:
+    """Stream a real scene into a service session and score its predictions."""
+    import json
+
+    import httpx
+
+    from clients.http_client import SFMGNetAPIError, SFMGNetClient
+    from clients.replay import plot_replay, recording_frames, replay
+    from sfmgnet.data import SceneUnavailableError, load_scene
+
+    try:
+        recording = load_scene(_data_root(args), args.scene).recording(args.recording)
+    except (SceneUnavailableError, KeyError) as error:
+        raise CommandError(str(error).strip("'\"")) from error
+    first, last = args.frames if args.frames else (None, None)
+    frames = recording_frames(recording, first, last, frame_id=f"{args.scene}_world")
+    if not frames:
+        raise CommandError("--frames: no annotated frame in that range")
+    session_id = args.session_id or f"replay-{args.scene}-{int(time.time())}"
+    with SFMGNetClient(args.url, api_key=args.api_key, timeout_s=30.0) as client:
+        try:
+            result = replay(client, frames, session_id, args.speed)
+            client.delete_session(session_id)
+        except SFMGNetAPIError as error:
+            raise CommandError(f"server refused: {error}") from error
+        except httpx.TransportError as error:
+            raise CommandError(f"--url {args.url}: {error}") from error
+    summary = result.summary()
+    print(f"replayed {len(frames)} frames of {args.scene} in {summary['seconds']:.1f} s: "
+          f"{summary['predictions']} predictions, {summary['scored']} scored")
+    if summary["scored"]:
+        print(f"ADE {summary['ade']:.3f} m, FDE {summary['fde']:.3f} m")
+    if args.out:
+        try:
+            print(f"wrote {plot_replay(frames, result, args.out)}")
+        except ImportError:
+            logger.warning("matplotlib is missing (the 'plot' extra): no plot")
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sfmgnet",
@@ -408,14 +578,25 @@ def build_parser() -> argparse.ArgumentParser:
                           help="split of --synthetic")
     evaluate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
                           help="SFMGNet weights for the sfmgnet* predictors")
+    evaluate.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"),
+                          help="exported graph for the sfmgnet-onnx predictor")
+    evaluate.add_argument("--protocol", choices=("rollout", "teacher-forced"),
+                          default="rollout",
+                          help="rollout: predict from the observation alone; teacher-forced: "
+                               "the paper's protocol, which hands every predicted step the "
+                               "true velocity and neighbours (cv and sfmgnet* only)")
+    evaluate.add_argument("--goal-source", choices=GOAL_SOURCES, default=DEFAULT_GOAL_SOURCE,
+                          help="goal direction of the sfmgnet* predictors: the IMM's e_α, the "
+                               "last heading, or the mean heading of the last 3 steps")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
 
     train = commands.add_parser(
         "train", help="train SFMGNet on a synthetic crowd (staged)",
         description="Each module alone against its simulator force (Adam 1e-3, batch 16), "
-                    "then the recombination against the total acceleration (Adam 0.1); epochs "
-                    "chosen on the dev split. Resumable with --resume.",
+                    "then the recombination against the total acceleration (Adam 1e-3; the "
+                    "paper's 0.1 leaves it dead); epochs chosen on the dev split. Resumable "
+                    "with --resume.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     train.add_argument("--data", type=Path, default=Path("data/synthetic.npz"),
@@ -460,6 +641,70 @@ def build_parser() -> argparse.ArgumentParser:
                        help="split of the synthetic crowd")
     goals.add_argument("--json", type=Path, default=None, help="write the results here")
     goals.set_defaults(handler=cmd_goals_eval)
+
+    export = commands.add_parser(
+        "export", help="export the whole rollout to ONNX with its model card",
+        description="One ONNX graph (features, modules, recombination, 48 integration steps) "
+                    "from the torch weights, checked against torch on random scenes and every "
+                    "window of a real scene; the card (.json beside the .onnx) records hashes, "
+                    "the input contract and the parity.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    export.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    export.add_argument("--out", type=Path, default=Path("models/sfmgnet.onnx"))
+    export.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    export.add_argument("--parity-scenes", type=_positive_int, default=1000,
+                        help="random scenes for the parity check")
+    export.add_argument("--parity-scene", default="eth",
+                        help="real scene whose every window is checked too ('none' to skip)")
+    export.add_argument("--goal-source", choices=GOAL_SOURCES, default=DEFAULT_GOAL_SOURCE,
+                        help="goal direction used for the real-scene parity and named in the "
+                             "card")
+    export.add_argument("--tolerance", type=_positive_float, default=1e-4,
+                        help="largest allowed |ORT - torch| [m and m/s²]")
+    export.add_argument("--seed", type=int, default=0)
+    export.set_defaults(handler=cmd_export)
+
+    serve = commands.add_parser(
+        "serve", help="serve the exported model over HTTP (Swagger UI at /docs)",
+        description="The REST service: sessions with IMM goal state, stateless and batch "
+                    "prediction, model card, health, Prometheus metrics. Auth: set "
+                    "SFMGNET_API_KEYS or --api-keys-file.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--model", type=Path, default=Path("models/sfmgnet.onnx"))
+    serve.add_argument("--api-keys-file", type=Path, default=None,
+                       help="bearer tokens, one per line")
+    serve.add_argument("--workers", type=int, default=1,
+                       help="worker processes (only 1 with the in-memory session store)")
+    serve.set_defaults(handler=cmd_serve)
+
+    replay_cmd = commands.add_parser(
+        "replay", help="stream a real scene into a running service and score it",
+        description="Sends every annotated frame of a recording as a snapshot of one session "
+                    "(real time, or --speed N times it; 0: as fast as possible), then prints "
+                    "ADE/FDE of the predictions made with 8 frames seen and 12 to come.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    replay_cmd.add_argument("--scene", default="eth")
+    replay_cmd.add_argument("--recording", default=None)
+    replay_cmd.add_argument("--frames", type=_frame_range, default=None,
+                            help="FIRST:LAST frames (default: the whole recording)")
+    replay_cmd.add_argument("--url", default="http://127.0.0.1:8000")
+    replay_cmd.add_argument("--api-key", default=None)
+    replay_cmd.add_argument("--speed", type=_non_negative_float, default=1.0)
+    replay_cmd.add_argument("--session-id", default=None)
+    replay_cmd.add_argument("--data-root", type=Path, default=None, help=data_root_help)
+    replay_cmd.add_argument("--out", type=Path, default=Path("replay.png"))
+    replay_cmd.add_argument("--json", type=Path, default=None)
+    replay_cmd.set_defaults(handler=cmd_replay)
+
+    openapi = commands.add_parser("openapi", help="write the service's OpenAPI schema",
+                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    openapi.add_argument("--out", type=Path, default=Path("openapi.yaml"))
+    openapi.set_defaults(handler=cmd_openapi)
 
     case = commands.add_parser(
         "plot-case", help="the paper's case study: trajectories and one pedestrian's forces",

@@ -1,0 +1,1084 @@
+openapi: 3.1.0
+info:
+  title: SFMGNet
+  description: Pedestrian trajectory prediction with a physics-informed network (social
+    force model with groups). Positions in metres in the client's ground-plane frame,
+    time in seconds; horizons of up to 12 steps of 0.4 s with the per-force breakdown.
+    Errors are RFC 9457 problem+json.
+  version: 0.1.0
+paths:
+  /v1/sessions/{session_id}/snapshots:
+    post:
+      tags:
+      - sessions
+      summary: Send one scene snapshot; get every agent's predicted horizon
+      operationId: post_snapshot_v1_sessions__session_id__snapshots_post
+      parameters:
+      - name: session_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9._~-]{1,64}$
+          description: 1-64 of A-Z a-z 0-9 . _ ~ -
+          title: Session Id
+        description: 1-64 of A-Z a-z 0-9 . _ ~ -
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SnapshotRequest'
+            examples:
+              eth:
+                summary: a real ETH scene (frame 4769)
+                value:
+                  timestamp: 2.8
+                  agents:
+                  - id: '86'
+                    position:
+                    - 0.094
+                    - 1.176
+                  - id: '87'
+                    position:
+                    - 1.956
+                    - 2.796
+                  - id: '88'
+                    position:
+                    - 6.77
+                    - 5.722
+                  - id: '89'
+                    position:
+                    - 6.899
+                    - 6.466
+                  - id: '90'
+                    position:
+                    - 10.052
+                    - 6.211
+                  - id: '91'
+                    position:
+                    - 6.083
+                    - 3.757
+                  - id: '92'
+                    position:
+                    - -1.184
+                    - 4.969
+                  - id: '93'
+                    position:
+                    - -1.293
+                    - 5.577
+                  - id: '94'
+                    position:
+                    - -1.923
+                    - 7.048
+                  groups:
+                  - - '88'
+                    - '89'
+                  - - '92'
+                    - '93'
+                  obstacles:
+                    segments:
+                    - - - -0.793
+                        - -0.595
+                      - - 14.167
+                        - -0.727
+                    - - - 14.167
+                        - -0.727
+                      - - 14.216
+                        - 4.893
+                    - - - 14.222
+                        - 6.359
+                      - - 14.098
+                        - 13.0
+                    - - - 14.58
+                        - 12.995
+                      - - -0.683
+                        - 12.656
+                    circles: []
+                  horizon_steps: 12
+                  frame_id: eth_world
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PredictionResponse'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/sessions/{session_id}:
+    get:
+      tags:
+      - sessions
+      summary: Tracks, last timestamp and goal hypotheses
+      operationId: get_session_v1_sessions__session_id__get
+      parameters:
+      - name: session_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9._~-]{1,64}$
+          description: 1-64 of A-Z a-z 0-9 . _ ~ -
+          title: Session Id
+        description: 1-64 of A-Z a-z 0-9 . _ ~ -
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SessionState'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+    delete:
+      tags:
+      - sessions
+      summary: Forget a session
+      operationId: delete_session_v1_sessions__session_id__delete
+      parameters:
+      - name: session_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9._~-]{1,64}$
+          description: 1-64 of A-Z a-z 0-9 . _ ~ -
+          title: Session Id
+        description: 1-64 of A-Z a-z 0-9 . _ ~ -
+      responses:
+        '204':
+          description: Successful Response
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/predict:
+    post:
+      tags:
+      - prediction
+      summary: 'Stateless: each agent brings its own history'
+      operationId: predict_v1_predict_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/PredictRequest'
+            examples:
+              eth:
+                summary: a real ETH scene (frame 4769, 9 pedestrians, 2 groups)
+                value:
+                  timestamp: 2.8
+                  agents:
+                  - id: '86'
+                    history:
+                    - - 0.0
+                      - 4.514
+                      - 2.781
+                    - - 0.4
+                      - 3.706
+                      - 2.697
+                    - - 0.8
+                      - 3.02
+                      - 2.521
+                    - - 1.2
+                      - 2.37
+                      - 2.342
+                    - - 1.6
+                      - 1.699
+                      - 2.023
+                    - - 2.0
+                      - 1.077
+                      - 1.836
+                    - - 2.4
+                      - 0.533
+                      - 1.461
+                    - - 2.8
+                      - 0.094
+                      - 1.176
+                  - id: '87'
+                    history:
+                    - - 0.0
+                      - 6.48
+                      - 3.707
+                    - - 0.4
+                      - 5.761
+                      - 3.634
+                    - - 0.8
+                      - 5.197
+                      - 3.341
+                    - - 1.2
+                      - 5.105
+                      - 3.342
+                    - - 1.6
+                      - 3.923
+                      - 3.093
+                    - - 2.0
+                      - 3.25
+                      - 3.056
+                    - - 2.4
+                      - 2.511
+                      - 2.928
+                    - - 2.8
+                      - 1.956
+                      - 2.796
+                  - id: '88'
+                    history:
+                    - - 0.0
+                      - 2.265
+                      - 5.66
+                    - - 0.4
+                      - 2.958
+                      - 5.807
+                    - - 0.8
+                      - 3.583
+                      - 5.823
+                    - - 1.2
+                      - 4.244
+                      - 5.836
+                    - - 1.6
+                      - 4.892
+                      - 5.807
+                    - - 2.0
+                      - 5.52
+                      - 5.651
+                    - - 2.4
+                      - 6.107
+                      - 5.71
+                    - - 2.8
+                      - 6.77
+                      - 5.722
+                  - id: '89'
+                    history:
+                    - - 0.0
+                      - 2.378
+                      - 6.54
+                    - - 0.4
+                      - 3.011
+                      - 6.55
+                    - - 0.8
+                      - 3.63
+                      - 6.517
+                    - - 1.2
+                      - 4.289
+                      - 6.524
+                    - - 1.6
+                      - 4.935
+                      - 6.489
+                    - - 2.0
+                      - 5.572
+                      - 6.497
+                    - - 2.4
+                      - 6.286
+                      - 6.5
+                    - - 2.8
+                      - 6.899
+                      - 6.466
+                  - id: '90'
+                    history:
+                    - - 0.0
+                      - 4.833
+                      - 7.772
+                    - - 0.4
+                      - 5.541
+                      - 7.47
+                    - - 0.8
+                      - 6.284
+                      - 7.211
+                    - - 1.2
+                      - 7.142
+                      - 6.949
+                    - - 1.6
+                      - 7.862
+                      - 6.822
+                    - - 2.0
+                      - 8.565
+                      - 6.617
+                    - - 2.4
+                      - 9.294
+                      - 6.373
+                    - - 2.8
+                      - 10.052
+                      - 6.211
+                  - id: '91'
+                    history:
+                    - - 0.0
+                      - 10.308
+                      - 4.762
+                    - - 0.4
+                      - 9.699
+                      - 4.581
+                    - - 0.8
+                      - 9.119
+                      - 4.395
+                    - - 1.2
+                      - 8.529
+                      - 4.206
+                    - - 1.6
+                      - 7.889
+                      - 4.056
+                    - - 2.0
+                      - 7.279
+                      - 3.903
+                    - - 2.4
+                      - 6.664
+                      - 3.831
+                    - - 2.8
+                      - 6.083
+                      - 3.757
+                  - id: '92'
+                    history:
+                    - - 2.4
+                      - -1.883
+                      - 5.038
+                    - - 2.8
+                      - -1.184
+                      - 4.969
+                  - id: '93'
+                    history:
+                    - - 2.4
+                      - -1.883
+                      - 5.647
+                    - - 2.8
+                      - -1.293
+                      - 5.577
+                  - id: '94'
+                    history:
+                    - - 2.4
+                      - -2.342
+                      - 7.258
+                    - - 2.8
+                      - -1.923
+                      - 7.048
+                  groups:
+                  - - '88'
+                    - '89'
+                  - - '92'
+                    - '93'
+                  obstacles:
+                    segments:
+                    - - - -0.793
+                        - -0.595
+                      - - 14.167
+                        - -0.727
+                    - - - 14.167
+                        - -0.727
+                      - - 14.216
+                        - 4.893
+                    - - - 14.222
+                        - 6.359
+                      - - 14.098
+                        - 13.0
+                    - - - 14.58
+                        - 12.995
+                      - - -0.683
+                        - 12.656
+                    circles: []
+                  horizon_steps: 12
+                  frame_id: eth_world
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/PredictionResponse'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/batch:
+    post:
+      tags:
+      - prediction
+      summary: Score many scenes in one batched engine call
+      operationId: batch_v1_batch_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/BatchRequest'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BatchResponse'
+        '422':
+          description: Validation Error
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HTTPValidationError'
+  /v1/model:
+    get:
+      tags:
+      - model
+      summary: The model card
+      operationId: get_model_v1_model_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                additionalProperties: true
+                type: object
+                title: Response Get Model V1 Model Get
+  /healthz:
+    get:
+      tags:
+      - operations
+      summary: The process is up
+      operationId: healthz_healthz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                additionalProperties:
+                  type: string
+                type: object
+                title: Response Healthz Healthz Get
+  /readyz:
+    get:
+      tags:
+      - operations
+      summary: The model is loaded and warmed up
+      operationId: readyz_readyz_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema: {}
+  /metrics:
+    get:
+      tags:
+      - operations
+      summary: Prometheus metrics
+      operationId: metrics_metrics_get
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema: {}
+components:
+  schemas:
+    AgentPrediction:
+      properties:
+        id:
+          type: string
+          title: Id
+        status:
+          type: string
+          enum:
+          - predicted
+          - warming_up
+          title: Status
+        needs:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Needs
+          description: what a warming-up agent still needs
+        trajectory:
+          anyOf:
+          - items:
+              prefixItems:
+              - type: number
+              - type: number
+              type: array
+              maxItems: 2
+              minItems: 2
+            type: array
+          - type: 'null'
+          title: Trajectory
+        forces:
+          anyOf:
+          - additionalProperties:
+              items:
+                prefixItems:
+                - type: number
+                - type: number
+                type: array
+                maxItems: 2
+                minItems: 2
+              type: array
+            type: object
+          - type: 'null'
+          title: Forces
+          description: '[m/s²] per step: goal, obstacle, pedestrian, group, total'
+        goal:
+          anyOf:
+          - $ref: '#/components/schemas/GoalOut'
+          - type: 'null'
+        ade_m:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Ade M
+        fde_m:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Fde M
+      type: object
+      required:
+      - id
+      - status
+      title: AgentPrediction
+    BatchMetrics:
+      properties:
+        ade:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Ade
+        fde:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Fde
+        agents:
+          type: integer
+          title: Agents
+      type: object
+      required:
+      - ade
+      - fde
+      - agents
+      title: BatchMetrics
+    BatchRequest:
+      properties:
+        scenes:
+          items:
+            $ref: '#/components/schemas/BatchScene'
+          type: array
+          minItems: 1
+          title: Scenes
+      additionalProperties: false
+      type: object
+      required:
+      - scenes
+      title: BatchRequest
+    BatchResponse:
+      properties:
+        results:
+          items:
+            $ref: '#/components/schemas/PredictionResponse'
+          type: array
+          title: Results
+        metrics:
+          $ref: '#/components/schemas/BatchMetrics'
+      type: object
+      required:
+      - results
+      - metrics
+      title: BatchResponse
+    BatchScene:
+      properties:
+        groups:
+          items:
+            items:
+              type: string
+              maxLength: 64
+              minLength: 1
+            type: array
+          type: array
+          title: Groups
+          description: agents walking together, by id
+        obstacles:
+          anyOf:
+          - $ref: '#/components/schemas/ObstaclesIn'
+          - type: 'null'
+        destinations:
+          items:
+            prefixItems:
+            - type: number
+            - type: number
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Destinations
+          description: known destinations (extra goal hypotheses)
+        horizon_steps:
+          type: integer
+          maximum: 12.0
+          minimum: 1.0
+          title: Horizon Steps
+          default: 12
+        modules:
+          items:
+            type: string
+            enum:
+            - goal
+            - obstacle
+            - pedestrian
+            - group
+          type: array
+          title: Modules
+        frame_id:
+          anyOf:
+          - type: string
+            maxLength: 128
+          - type: 'null'
+          title: Frame Id
+        timestamp:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Timestamp
+          description: '[s]; default the latest history time'
+        agents:
+          items:
+            $ref: '#/components/schemas/HistoryAgent'
+          type: array
+          minItems: 1
+          title: Agents
+        future:
+          anyOf:
+          - additionalProperties:
+              items:
+                prefixItems:
+                - type: number
+                - type: number
+                type: array
+                maxItems: 2
+                minItems: 2
+              type: array
+            type: object
+          - type: 'null'
+          title: Future
+          description: true future positions by id, one per 0.4 s step
+      additionalProperties: false
+      type: object
+      required:
+      - agents
+      title: BatchScene
+    Circle:
+      properties:
+        center:
+          prefixItems:
+          - type: number
+          - type: number
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Center
+        radius:
+          type: number
+          exclusiveMinimum: 0.0
+          title: Radius
+          description: '[m], > 0'
+      additionalProperties: false
+      type: object
+      required:
+      - center
+      - radius
+      title: Circle
+    GoalOut:
+      properties:
+        position:
+          prefixItems:
+          - type: number
+          - type: number
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Position
+        direction:
+          prefixItems:
+          - type: number
+          - type: number
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Direction
+        probability:
+          type: number
+          title: Probability
+      type: object
+      required:
+      - position
+      - direction
+      - probability
+      title: GoalOut
+    HTTPValidationError:
+      properties:
+        detail:
+          items:
+            $ref: '#/components/schemas/ValidationError'
+          type: array
+          title: Detail
+      type: object
+      title: HTTPValidationError
+    HistoryAgent:
+      properties:
+        id:
+          type: string
+          maxLength: 64
+          minLength: 1
+          title: Id
+        history:
+          items:
+            prefixItems:
+            - type: number
+            - type: number
+            - type: number
+            type: array
+            maxItems: 3
+            minItems: 3
+          type: array
+          minItems: 1
+          title: History
+          description: '[[t, x, y], ...], t [s] increasing, positions [m]'
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - history
+      title: HistoryAgent
+    ModelInfo:
+      properties:
+        name:
+          type: string
+          title: Name
+        version:
+          type: string
+          title: Version
+        sha256:
+          type: string
+          title: Sha256
+      type: object
+      required:
+      - name
+      - version
+      - sha256
+      title: ModelInfo
+    ObstaclesIn:
+      properties:
+        segments:
+          items:
+            prefixItems:
+            - prefixItems:
+              - type: number
+              - type: number
+              type: array
+              maxItems: 2
+              minItems: 2
+            - prefixItems:
+              - type: number
+              - type: number
+              type: array
+              maxItems: 2
+              minItems: 2
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Segments
+          description: wall segments, two end points each [m]
+        circles:
+          items:
+            $ref: '#/components/schemas/Circle'
+          type: array
+          title: Circles
+      additionalProperties: false
+      type: object
+      title: ObstaclesIn
+    PredictRequest:
+      properties:
+        groups:
+          items:
+            items:
+              type: string
+              maxLength: 64
+              minLength: 1
+            type: array
+          type: array
+          title: Groups
+          description: agents walking together, by id
+        obstacles:
+          anyOf:
+          - $ref: '#/components/schemas/ObstaclesIn'
+          - type: 'null'
+        destinations:
+          items:
+            prefixItems:
+            - type: number
+            - type: number
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Destinations
+          description: known destinations (extra goal hypotheses)
+        horizon_steps:
+          type: integer
+          maximum: 12.0
+          minimum: 1.0
+          title: Horizon Steps
+          default: 12
+        modules:
+          items:
+            type: string
+            enum:
+            - goal
+            - obstacle
+            - pedestrian
+            - group
+          type: array
+          title: Modules
+        frame_id:
+          anyOf:
+          - type: string
+            maxLength: 128
+          - type: 'null'
+          title: Frame Id
+        timestamp:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Timestamp
+          description: '[s]; default the latest history time'
+        agents:
+          items:
+            $ref: '#/components/schemas/HistoryAgent'
+          type: array
+          minItems: 1
+          title: Agents
+      additionalProperties: false
+      type: object
+      required:
+      - agents
+      title: PredictRequest
+    PredictionResponse:
+      properties:
+        session_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Session Id
+        timestamp:
+          type: number
+          title: Timestamp
+        step_s:
+          type: number
+          title: Step S
+        frame_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Frame Id
+        model:
+          $ref: '#/components/schemas/ModelInfo'
+        agents:
+          items:
+            $ref: '#/components/schemas/AgentPrediction'
+          type: array
+          title: Agents
+      type: object
+      required:
+      - timestamp
+      - step_s
+      - model
+      - agents
+      title: PredictionResponse
+    SessionState:
+      properties:
+        session_id:
+          type: string
+          title: Session Id
+        frame_id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Frame Id
+        last_timestamp:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Last Timestamp
+        snapshots:
+          type: integer
+          title: Snapshots
+        tracks:
+          items:
+            $ref: '#/components/schemas/TrackState'
+          type: array
+          title: Tracks
+      type: object
+      required:
+      - session_id
+      - frame_id
+      - last_timestamp
+      - snapshots
+      - tracks
+      title: SessionState
+    SnapshotAgent:
+      properties:
+        id:
+          type: string
+          maxLength: 64
+          minLength: 1
+          title: Id
+        position:
+          prefixItems:
+          - type: number
+          - type: number
+          type: array
+          maxItems: 2
+          minItems: 2
+          title: Position
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - position
+      title: SnapshotAgent
+    SnapshotRequest:
+      properties:
+        groups:
+          items:
+            items:
+              type: string
+              maxLength: 64
+              minLength: 1
+            type: array
+          type: array
+          title: Groups
+          description: agents walking together, by id
+        obstacles:
+          anyOf:
+          - $ref: '#/components/schemas/ObstaclesIn'
+          - type: 'null'
+        destinations:
+          items:
+            prefixItems:
+            - type: number
+            - type: number
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Destinations
+          description: known destinations (extra goal hypotheses)
+        horizon_steps:
+          type: integer
+          maximum: 12.0
+          minimum: 1.0
+          title: Horizon Steps
+          default: 12
+        modules:
+          items:
+            type: string
+            enum:
+            - goal
+            - obstacle
+            - pedestrian
+            - group
+          type: array
+          title: Modules
+        frame_id:
+          anyOf:
+          - type: string
+            maxLength: 128
+          - type: 'null'
+          title: Frame Id
+        timestamp:
+          type: number
+          title: Timestamp
+          description: '[s], increasing within a session'
+        agents:
+          items:
+            $ref: '#/components/schemas/SnapshotAgent'
+          type: array
+          minItems: 1
+          title: Agents
+      additionalProperties: false
+      type: object
+      required:
+      - timestamp
+      - agents
+      title: SnapshotRequest
+    TrackState:
+      properties:
+        id:
+          type: string
+          title: Id
+        observations:
+          type: integer
+          title: Observations
+        last_seen:
+          type: number
+          title: Last Seen
+        goal:
+          anyOf:
+          - $ref: '#/components/schemas/GoalOut'
+          - type: 'null'
+        hypotheses:
+          items:
+            prefixItems:
+            - type: number
+            - type: number
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Hypotheses
+        probabilities:
+          items:
+            type: number
+          type: array
+          title: Probabilities
+      type: object
+      required:
+      - id
+      - observations
+      - last_seen
+      title: TrackState
+    ValidationError:
+      properties:
+        loc:
+          items:
+            anyOf:
+            - type: string
+            - type: integer
+          type: array
+          title: Location
+        msg:
+          type: string
+          title: Message
+        type:
+          type: string
+          title: Error Type
+        input:
+          title: Input
+        ctx:
+          type: object
+          title: Context
+      type: object
+      required:
+      - loc
+      - msg
+      - type
+      title: ValidationError

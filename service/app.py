@@ -1,0 +1,437 @@
+"""The FastAPI application: routes, limits, auth, metrics. Routes only arrange data; the
+prediction is :mod:`sfmgnet.engine`, the arranging :mod:`service.inference`."""
+
+from __future__ import annotations
+
+import hmac
+import json
+import logging
+import time
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import Body, Depends, FastAPI, Request, Response
+from fastapi import Path as PathParam
+from fastapi.exceptions import RequestValidationError
+from fastapi_offline import FastAPIOffline
+from prometheus_client import (
+    CONTENT_TYPE_LATEST,
+    CollectorRegistry,
+    Counter,
+    Gauge,
+    Histogram,
+    generate_latest,
+)
+from prometheus_client.core import CounterMetricFamily
+from starlette.concurrency import run_in_threadpool
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+import sfmgnet
+from service import inference
+from service.inference import Track
+from service.problems import (
+    PROBLEM_MEDIA_TYPE,
+    Problem,
+    handle_http,
+    handle_problem,
+    handle_unexpected,
+    handle_validation,
+    invalid,
+    problem_response,
+)
+from service.schemas import (
+    BatchMetrics,
+    BatchRequest,
+    BatchResponse,
+    ModelInfo,
+    PredictionResponse,
+    PredictRequest,
+    SessionState,
+    SnapshotRequest,
+    TrackState,
+)
+from service.sessions import SessionStore
+from service.settings import Settings
+from sfmgnet.config import GoalConfig
+from sfmgnet.contract import ANNOTATION_STEP_S, DEFAULT_GOAL_SOURCE
+from sfmgnet.engine import Engine
+
+logger = logging.getLogger("service")
+EXAMPLES = Path(__file__).parent / "examples"
+SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
+SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
+                                     description="1-64 of A-Z a-z 0-9 . _ ~ -")]
+
+
+def _example(name: str) -> dict[str, Any]:
+    return json.loads((EXAMPLES / name).read_text())
+
+
+class BodyLimit:
+    """Refuse bodies over ``limit`` bytes with 413 and non-JSON POST bodies with 415, before
+    any route reads them (pure ASGI, so a chunked body is counted as it streams)."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["method"] not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        headers = {k.decode().lower(): v.decode() for k, v in scope["headers"]}
+        path = scope["path"]
+        media = headers.get("content-type", "").split(";")[0].strip().lower()
+        if media != "application/json":
+            await problem_response(Problem(
+                415, "Unsupported media type",
+                f"content-type must be application/json, got {media or 'none'}"), path)(
+                scope, receive, send)
+            return
+        declared = headers.get("content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            await self._too_large(scope, receive, send, path)
+            return
+        chunks, size = [], 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunks.append(message.get("body", b""))
+            size += len(chunks[-1])
+            if size > self.limit:
+                await self._too_large(scope, receive, send, path)
+                return
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        sent = False
+
+        async def replay() -> Message:
+            nonlocal sent
+            if sent:
+                return await receive()
+            sent = True
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        await self.app(scope, replay, send)
+
+    async def _too_large(self, scope: Scope, receive: Receive, send: Send, path: str) -> None:
+        await problem_response(Problem(413, "Request too large",
+                                       f"body over the limit of {self.limit} bytes"), path)(
+            scope, receive, send)
+
+
+class _EvictionCollector:
+    def __init__(self, store: SessionStore) -> None:
+        self.store = store
+
+    def collect(self):
+        family = CounterMetricFamily("sfmgnet_sessions_evicted", "sessions dropped",
+                                     labels=["reason"])
+        for reason, count in self.store.evicted.items():
+            family.add_metric([reason], count)
+        yield family
+
+
+def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
+    """The service. ``engine`` may be given (tests share one); else it loads at startup."""
+    settings = settings or Settings.from_env()
+    registry = CollectorRegistry()
+    requests = Counter("sfmgnet_requests", "HTTP requests", ["route", "method", "status"],
+                       registry=registry)
+    latency = Histogram("sfmgnet_request_seconds", "request latency", ["route"],
+                        registry=registry,
+                        buckets=(0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5))
+    inference_time = Histogram("sfmgnet_inference_seconds", "engine time per call",
+                               registry=registry,
+                               buckets=(0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 1, 5))
+    store = SessionStore(settings.session_ttl_s, settings.max_sessions, GoalConfig())
+    Gauge("sfmgnet_sessions", "live sessions", registry=registry).set_function(
+        lambda: len(store))
+    registry.register(_EvictionCollector(store))
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        if app.state.engine is None:
+            app.state.engine = await run_in_threadpool(
+                Engine, settings.model_path, settings.ort_threads)
+        yield
+
+    app = FastAPIOffline(
+        title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,
+        description="Pedestrian trajectory prediction with a physics-informed network (social "
+                    "force model with groups). Positions in metres in the client's ground-plane "
+                    "frame, time in seconds; horizons of up to 12 steps of 0.4 s with the "
+                    "per-force breakdown. Errors are RFC 9457 problem+json.")
+    app.state.engine, app.state.store, app.state.settings = engine, store, settings
+    app.add_exception_handler(Problem, handle_problem)
+    app.add_exception_handler(RequestValidationError, handle_validation)
+    app.add_exception_handler(StarletteHTTPException, handle_http)
+    app.add_exception_handler(Exception, handle_unexpected)
+
+    @app.middleware("http")
+    async def observe(request: Request, call_next):
+        started = time.perf_counter()
+        response = await call_next(request)
+        route = request.scope.get("route")
+        template = getattr(route, "path", "unmatched")
+        requests.labels(template, request.method, str(response.status_code)).inc()
+        latency.labels(template).observe(time.perf_counter() - started)
+        return response
+
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+
+    def engine_of() -> Engine:
+        current = app.state.engine
+        if current is None:
+            raise Problem(503, "Not ready", "the model is still loading")
+        return current
+
+    async def authorized(request: Request) -> None:
+        keys = settings.api_keys
+        if not keys:
+            return
+        header = request.headers.get("authorization", "")
+        scheme, _, token = header.partition(" ")
+        token_bytes = token.strip().encode()
+        matches = [hmac.compare_digest(token_bytes, k.encode()) for k in keys]
+        if scheme.lower() != "bearer" or not any(matches):
+            raise Problem(401, "Unauthorized", "a valid 'Authorization: Bearer <key>' header "
+                          "is required", headers={"WWW-Authenticate": "Bearer"})
+
+    def model_info(engine: Engine) -> ModelInfo:
+        return ModelInfo(name="sfmgnet", version=str(engine.card.get("version", "")),
+                         sha256=engine.sha256)
+
+    def goal_source(engine: Engine) -> str:
+        return str(engine.card.get("goal_source", DEFAULT_GOAL_SOURCE))
+
+    def check_agent_count(count: int, field: str = "agents") -> None:
+        if count > settings.max_agents:
+            raise invalid(field, f"{count} agents, the limit is {settings.max_agents}")
+
+    async def run_engine(engine: Engine, scenes, mask):
+        started = time.perf_counter()
+        result = await run_in_threadpool(engine.predict, scenes, mask)
+        inference_time.observe(time.perf_counter() - started)
+        return result
+
+    def scene_of(tracks: list[Track], now: float, body, estimate, engine: Engine):
+        ready = [t for t in tracks if t.ready]
+        if not ready:
+            return None, ready
+        rows = [i for i, t in enumerate(tracks) if t.ready]
+        sub = None if estimate is None else type(estimate)(
+            *(getattr(estimate, f)[rows] for f in estimate.__dataclass_fields__))
+        scene = inference.build_scene(ready, now, body.groups, body.obstacles,
+                                      goal_source(engine), sub)
+        return scene, ready
+
+    def agents_out(tracks: list[Track], prediction, horizon: int, estimate):
+        out, row = [], 0
+        for i, track in enumerate(tracks):
+            if not track.ready:
+                out.append(inference.warming_up(track.id, len(track.times_s)))
+                continue
+            out.append(inference.predicted_agent(track.id, prediction, row, horizon,
+                                                 inference.goal_out(estimate, i)))
+            row += 1
+        return out
+
+    v1 = [Depends(authorized)]
+
+    @app.post("/v1/sessions/{session_id}/snapshots", response_model=PredictionResponse,
+              dependencies=v1, tags=["sessions"],
+              summary="Send one scene snapshot; get every agent's predicted horizon")
+    async def post_snapshot(session_id: SessionId, body: Annotated[SnapshotRequest, Body(
+            openapi_examples={"eth": {"summary": "a real ETH scene (frame 4769)",
+                                      "value": _example("eth_snapshot.json")}})]
+                            ) -> PredictionResponse:
+        engine = engine_of()
+        check_agent_count(len(body.agents))
+        session, created = store.get_or_create(session_id, body.frame_id,
+                                               [tuple(d) for d in body.destinations])
+        async with session.lock:
+            try:
+                if body.frame_id != session.frame_id:
+                    raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this "
+                                  f"session is in frame {session.frame_id!r}",
+                                  [{"field": "frame_id", "reason": "differs from the "
+                                    "session's"}])
+                if session.last_timestamp is not None and not body.timestamp > \
+                        session.last_timestamp:
+                    raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not "
+                                  f"after the session's last {session.last_timestamp}",
+                                  [{"field": "timestamp", "reason": "not after the last"}])
+                if body.destinations and tuple(map(tuple, body.destinations)) != \
+                        session.destinations:
+                    raise Problem(409, "Destinations changed", "a session's destinations are "
+                                  "fixed by its first snapshot; start a new session",
+                                  [{"field": "destinations", "reason": "differ from the "
+                                    "session's"}])
+                ids = [a.id for a in body.agents]
+                positions = np.array([a.position for a in body.agents], dtype=np.float64)
+                try:
+                    session.observe(body.timestamp, ids, positions)
+                except ValueError as error:
+                    raise invalid("agents", str(error)) from error
+            except Problem:
+                if created:
+                    store.discard(session_id)
+                raise
+            if body.obstacles is not None:
+                session.obstacles = body.obstacles
+            tracks = [Track(i, np.array([h[0] for h in session.histories[i]]),
+                            np.array([h[1:] for h in session.histories[i]]))
+                      for i in ids]
+            estimate = session.tracker.estimate(ids)
+            scene_body = body.model_copy(update={"obstacles": session.obstacles})
+            scene, _ = scene_of(tracks, body.timestamp, scene_body, estimate, engine)
+            prediction = None
+            if scene is not None:
+                prediction = (await run_engine(engine, [scene],
+                                               inference.module_mask(body.modules)))[0]
+            return PredictionResponse(
+                session_id=session_id, timestamp=body.timestamp, step_s=ANNOTATION_STEP_S,
+                frame_id=body.frame_id, model=model_info(engine),
+                agents=agents_out(tracks, prediction, body.horizon_steps, estimate))
+
+    @app.get("/v1/sessions/{session_id}", response_model=SessionState, dependencies=v1,
+             tags=["sessions"], summary="Tracks, last timestamp and goal hypotheses")
+    async def get_session(session_id: SessionId) -> SessionState:
+        session = store.get(session_id)
+        if session is None:
+            raise Problem(404, "Session not found", f"no session {session_id!r} (it may "
+                          "have expired)")
+        ids = list(session.histories)
+        estimate = session.tracker.estimate(ids) if ids else None
+        tracks = []
+        for row, agent_id in enumerate(ids):
+            history = session.histories[agent_id]
+            tracks.append(TrackState(
+                id=agent_id, observations=len(history), last_seen=history[-1][0],
+                goal=inference.goal_out(estimate, row),
+                hypotheses=[tuple(h) for h in estimate.hypotheses[row].tolist()],
+                probabilities=estimate.mode_probabilities[row].tolist()))
+        return SessionState(session_id=session_id, frame_id=session.frame_id,
+                            last_timestamp=session.last_timestamp, snapshots=session.snapshots,
+                            tracks=tracks)
+
+    @app.delete("/v1/sessions/{session_id}", status_code=204, dependencies=v1,
+                tags=["sessions"], summary="Forget a session")
+    async def delete_session(session_id: SessionId) -> Response:
+        if not store.delete(session_id):
+            raise Problem(404, "Session not found", f"no session {session_id!r}")
+        return Response(status_code=204)
+
+    def stateless(body: PredictRequest) -> tuple[list[Track], float, Any]:
+        check_agent_count(len(body.agents))
+        tracks = [Track(a.id, np.array([h[0] for h in a.history]),
+                        np.array([h[1:] for h in a.history])) for a in body.agents]
+        now = body.timestamp if body.timestamp is not None else max(
+            float(t.times_s[-1]) for t in tracks)
+        try:
+            tracker = inference.tracker_from_histories(tracks, GoalConfig(), body.destinations)
+        except ValueError as error:
+            raise invalid("agents", str(error)) from error
+        alive = [t.id for t in tracks if t.id in tracker]
+        estimate = None
+        if len(alive) == len(tracks):
+            estimate = tracker.estimate([t.id for t in tracks])
+        return tracks, now, estimate
+
+    @app.post("/v1/predict", response_model=PredictionResponse, dependencies=v1,
+              tags=["prediction"], summary="Stateless: each agent brings its own history")
+    async def predict(body: Annotated[PredictRequest, Body(openapi_examples={
+            "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
+                    "value": _example("eth_predict.json")}})]) -> PredictionResponse:
+        engine = engine_of()
+        tracks, now, estimate = stateless(body)
+        scene, _ = scene_of(tracks, now, body, estimate, engine)
+        prediction = None
+        if scene is not None:
+            prediction = (await run_engine(engine, [scene],
+                                           inference.module_mask(body.modules)))[0]
+        return PredictionResponse(timestamp=now, step_s=ANNOTATION_STEP_S,
+                                  frame_id=body.frame_id, model=model_info(engine),
+                                  agents=agents_out(tracks, prediction, body.horizon_steps,
+                                                    estimate))
+
+    @app.post("/v1/batch", response_model=BatchResponse, dependencies=v1,
+              tags=["prediction"], summary="Score many scenes in one batched engine call")
+    async def batch(body: BatchRequest) -> BatchResponse:
+        engine = engine_of()
+        prepared, scenes, masks = [], [], set()
+        for s, scene_body in enumerate(body.scenes):
+            try:
+                tracks, now, estimate = stateless(scene_body)
+            except Problem as problem:
+                for error in problem.errors:
+                    error["field"] = f"scenes[{s}].{error['field']}"
+                raise
+            ids = {t.id for t in tracks}
+            for agent_id, future in (scene_body.future or {}).items():
+                if agent_id not in ids:
+                    raise invalid(f"scenes[{s}].future", f"unknown agent id {agent_id!r}")
+                if len(future) != scene_body.horizon_steps:
+                    raise invalid(f"scenes[{s}].future.{agent_id}",
+                                  f"{len(future)} positions, expected horizon_steps = "
+                                  f"{scene_body.horizon_steps}")
+            scene, _ = scene_of(tracks, now, scene_body, estimate, engine)
+            prepared.append((scene_body, tracks, now, estimate, scene))
+            if scene is not None:
+                scenes.append(scene)
+            masks.add(inference.module_mask(scene_body.modules))
+        # One engine call per module mask (normally one for the whole batch).
+        predictions: dict[int, Any] = {}
+        for mask in masks:
+            picked = [i for i, p in enumerate(prepared)
+                      if p[4] is not None and inference.module_mask(p[0].modules) == mask]
+            for i, result in zip(picked, await run_engine(
+                    engine, [prepared[i][4] for i in picked], mask), strict=True):
+                predictions[i] = result
+        results, errors_ade, errors_fde = [], [], []
+        for i, (scene_body, tracks, now, estimate, _) in enumerate(prepared):
+            agents = agents_out(tracks, predictions.get(i), scene_body.horizon_steps, estimate)
+            for agent in agents:
+                future = (scene_body.future or {}).get(agent.id)
+                if future is None or agent.trajectory is None:
+                    continue
+                distance = np.linalg.norm(np.array(agent.trajectory) - np.array(future), axis=1)
+                agent.ade_m, agent.fde_m = float(distance.mean()), float(distance[-1])
+                errors_ade.append(agent.ade_m)
+                errors_fde.append(agent.fde_m)
+            results.append(PredictionResponse(timestamp=now, step_s=ANNOTATION_STEP_S,
+                                              frame_id=scene_body.frame_id,
+                                              model=model_info(engine), agents=agents))
+        metrics = BatchMetrics(ade=float(np.mean(errors_ade)) if errors_ade else None,
+                               fde=float(np.mean(errors_fde)) if errors_fde else None,
+                               agents=len(errors_ade))
+        return BatchResponse(results=results, metrics=metrics)
+
+    @app.get("/v1/model", dependencies=v1, tags=["model"], summary="The model card")
+    async def get_model() -> dict[str, Any]:
+        return engine_of().describe()
+
+    @app.get("/healthz", tags=["operations"], summary="The process is up")
+    async def healthz() -> dict[str, str]:
+        return {"status": "ok"}
+
+    @app.get("/readyz", tags=["operations"], summary="The model is loaded and warmed up")
+    async def readyz() -> Response:
+        current = app.state.engine
+        if current is None or not current.ready:
+            return problem_response(Problem(503, "Not ready", "the model is not loaded and "
+                                            "warmed up yet"), "/readyz")
+        return Response(json.dumps({"status": "ready", "model_sha256": current.sha256}),
+                        media_type="application/json")
+
+    @app.get("/metrics", tags=["operations"], summary="Prometheus metrics")
+    async def metrics() -> Response:
+        return Response(generate_latest(registry), media_type=CONTENT_TYPE_LATEST)
+
+    _ = PROBLEM_MEDIA_TYPE
+    return app

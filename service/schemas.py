@@ -1,0 +1,180 @@
+"""Request and response bodies of the REST API (pydantic). Field names are the API's."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
+
+Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+#: A point in the client's ground-plane frame [m].
+Point = tuple[Coordinate, Coordinate]
+AgentId = Annotated[str, Field(min_length=1, max_length=64)]
+ModuleName = Literal["goal", "obstacle", "pedestrian", "group"]
+ALL_MODULES: tuple[ModuleName, ...] = ("goal", "obstacle", "pedestrian", "group")
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Circle(Strict):
+    center: Point
+    radius: Annotated[float, Field(gt=0, allow_inf_nan=False, description="[m], > 0")]
+
+
+class ObstaclesIn(Strict):
+    segments: list[tuple[Point, Point]] = Field(
+        default_factory=list, description="wall segments, two end points each [m]")
+    circles: list[Circle] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _segments_have_length(self) -> ObstaclesIn:
+        for i, (a, b) in enumerate(self.segments):
+            if a == b:
+                raise ValueError(f"segments[{i}] is degenerate: both end points are {list(a)}")
+        return self
+
+
+class SceneFields(Strict):
+    """What a snapshot, a stateless prediction and a batch scene share."""
+
+    groups: list[list[AgentId]] = Field(default_factory=list,
+                                        description="agents walking together, by id")
+    obstacles: ObstaclesIn | None = None
+    destinations: list[Point] = Field(default_factory=list,
+                                      description="known destinations (extra goal hypotheses)")
+    horizon_steps: Annotated[int, Field(ge=1, le=HORIZON_STEPS)] = HORIZON_STEPS
+    modules: list[ModuleName] = Field(default_factory=lambda: list(ALL_MODULES))
+    frame_id: str | None = Field(default=None, max_length=128)
+
+    def _check_groups(self, ids: list[str]) -> None:
+        known = set(ids)
+        if len(known) != len(ids):
+            duplicates = sorted({i for i in ids if ids.count(i) > 1})
+            raise ValueError(f"agents: duplicate id(s) {', '.join(duplicates)}")
+        seen: dict[str, int] = {}
+        for g, members in enumerate(self.groups):
+            for member in members:
+                if member not in known:
+                    raise ValueError(f"groups[{g}]: unknown agent id {member!r}")
+                if member in seen:
+                    raise ValueError(f"groups[{g}]: agent {member!r} is already in "
+                                     f"groups[{seen[member]}]")
+                seen[member] = g
+
+
+class SnapshotAgent(Strict):
+    id: AgentId
+    position: Point
+
+
+class SnapshotRequest(SceneFields):
+    timestamp: Coordinate = Field(description="[s], increasing within a session")
+    agents: list[SnapshotAgent] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SnapshotRequest:
+        self._check_groups([a.id for a in self.agents])
+        return self
+
+
+class HistoryAgent(Strict):
+    id: AgentId
+    history: list[tuple[Coordinate, Coordinate, Coordinate]] = Field(
+        min_length=1, description="[[t, x, y], ...], t [s] increasing, positions [m]")
+
+    @model_validator(mode="after")
+    def _increasing(self) -> HistoryAgent:
+        times = [row[0] for row in self.history]
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise ValueError(f"history of {self.id!r}: times must increase")
+        return self
+
+
+class PredictRequest(SceneFields):
+    timestamp: Coordinate | None = Field(
+        default=None, description="[s]; default the latest history time")
+    agents: list[HistoryAgent] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> PredictRequest:
+        self._check_groups([a.id for a in self.agents])
+        if self.timestamp is not None:
+            late = [a.id for a in self.agents if a.history[-1][0] > self.timestamp]
+            if late:
+                raise ValueError(f"agents {', '.join(late)}: history after timestamp")
+        return self
+
+
+class BatchScene(PredictRequest):
+    future: dict[str, list[Point]] | None = Field(
+        default=None, description="true future positions by id, one per 0.4 s step")
+
+
+class BatchRequest(Strict):
+    scenes: list[BatchScene] = Field(min_length=1)
+
+
+class ModelInfo(BaseModel):
+    name: str
+    version: str
+    sha256: str
+
+
+class GoalOut(BaseModel):
+    position: Point
+    direction: Point
+    probability: float
+
+
+class AgentPrediction(BaseModel):
+    id: str
+    status: Literal["predicted", "warming_up"]
+    needs: str | None = Field(default=None, description="what a warming-up agent still needs")
+    trajectory: list[Point] | None = None
+    forces: dict[str, list[Point]] | None = Field(
+        default=None, description=f"[m/s²] per step: {', '.join(PREDICTED_FORCES)}")
+    goal: GoalOut | None = None
+    ade_m: float | None = None
+    fde_m: float | None = None
+
+
+class PredictionResponse(BaseModel):
+    session_id: str | None = None
+    timestamp: float
+    step_s: float
+    frame_id: str | None = None
+    model: ModelInfo
+    agents: list[AgentPrediction]
+
+
+class BatchMetrics(BaseModel):
+    ade: float | None
+    fde: float | None
+    agents: int
+
+
+class BatchResponse(BaseModel):
+    results: list[PredictionResponse]
+    metrics: BatchMetrics
+
+
+class TrackState(BaseModel):
+    id: str
+    observations: int
+    last_seen: float
+    goal: GoalOut | None = None
+    hypotheses: list[Point] = Field(default_factory=list)
+    probabilities: list[float] = Field(default_factory=list)
+
+
+class SessionState(BaseModel):
+    session_id: str
+    frame_id: str | None
+    last_timestamp: float | None
+    snapshots: int
+    tracks: list[TrackState]

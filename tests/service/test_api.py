@@ -1,0 +1,228 @@
+"""Every endpoint through the real app (the shipped ONNX model), and every bad input."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from sfmgnet.contract import PREDICTED_FORCES
+from tests.service.conftest import moved
+
+
+def test_predict_the_swagger_example_as_is(client, predict_body):
+    response = client.post("/v1/predict", json=predict_body)
+    assert response.status_code == 200, response.text
+    body = response.json()
+    assert body["step_s"] == 0.4 and body["frame_id"] == "eth_world"
+    assert body["model"]["name"] == "sfmgnet" and len(body["model"]["sha256"]) == 64
+    assert len(body["agents"]) == len(predict_body["agents"])
+    for agent, sent in zip(body["agents"], predict_body["agents"], strict=True):
+        assert agent["id"] == sent["id"] and agent["status"] == "predicted"
+        assert len(agent["trajectory"]) == 12
+        assert set(agent["forces"]) == set(PREDICTED_FORCES)
+        assert all(len(v) == 12 for v in agent["forces"].values())
+        # It keeps walking roughly the way it came: the first step is near the last
+        # displacement carried on.
+        (_t1, x1, y1), (_t0, x0, y0) = sent["history"][-1], sent["history"][-2]
+        guess = [x1 + (x1 - x0), y1 + (y1 - y0)]
+        first = agent["trajectory"][0]
+        assert abs(first[0] - guess[0]) < 0.5 and abs(first[1] - guess[1]) < 0.5
+        assert 0 <= agent["goal"]["probability"] <= 1
+
+
+def test_horizon_and_modules_are_honoured(client, predict_body):
+    predict_body.update(horizon_steps=5, modules=["goal"])
+    agents = client.post("/v1/predict", json=predict_body).json()["agents"]
+    assert all(len(a["trajectory"]) == 5 for a in agents)
+    assert all(f == [0.0, 0.0] for a in agents for f in a["forces"]["pedestrian"])
+
+
+def test_session_lifecycle(client, snapshot_body):
+    first = client.post("/v1/sessions/robot-1/snapshots", json=snapshot_body)
+    assert first.status_code == 200
+    assert {a["status"] for a in first.json()["agents"]} == {"warming_up"}
+    assert "1 more observation" in first.json()["agents"][0]["needs"]
+    second = client.post("/v1/sessions/robot-1/snapshots", json=moved(snapshot_body))
+    assert second.status_code == 200
+    agents = second.json()["agents"]
+    assert {a["status"] for a in agents} == {"predicted"}
+    # Everyone moved +0.5 m in x in 0.4 s: the prediction carries on along +x.
+    for agent, sent in zip(agents, moved(snapshot_body)["agents"], strict=True):
+        assert agent["trajectory"][0][0] > sent["position"][0]
+    state = client.get("/v1/sessions/robot-1").json()
+    assert state["snapshots"] == 2 and state["last_timestamp"] == snapshot_body["timestamp"] + 0.4
+    track = state["tracks"][0]
+    assert track["observations"] == 2 and len(track["hypotheses"]) == len(
+        track["probabilities"])
+    assert abs(sum(track["probabilities"]) - 1) < 1e-9
+    assert client.delete("/v1/sessions/robot-1").status_code == 204
+    assert client.get("/v1/sessions/robot-1").status_code == 404
+    assert client.delete("/v1/sessions/robot-1").status_code == 404
+
+
+def nan_body(snapshot: dict) -> str:
+    text = json.dumps(snapshot)
+    x = snapshot["agents"][0]["position"][0]
+    return text.replace(json.dumps(x), "NaN", 1)
+
+
+BAD_SNAPSHOTS = {
+    "no agents": (lambda b: b.update(agents=[]), "agents"),
+    "duplicate ids": (lambda b: b["agents"].append(dict(b["agents"][0])), "duplicate"),
+    "unknown group member": (lambda b: b.update(groups=[["nobody", b["agents"][0]["id"]]]),
+                             "unknown agent id"),
+    "agent in two groups": (lambda b: b.update(groups=[[b["agents"][0]["id"]],
+                                                       [b["agents"][0]["id"]]]),
+                            "already in"),
+    "degenerate segment": (lambda b: b.update(obstacles={"segments": [[[1, 1], [1, 1]]]}),
+                           "degenerate"),
+    "negative radius": (lambda b: b.update(obstacles={"circles": [{"center": [0, 0],
+                                                                   "radius": -1}]}), "radius"),
+    "horizon 0": (lambda b: b.update(horizon_steps=0), "horizon_steps"),
+    "horizon 13": (lambda b: b.update(horizon_steps=13), "horizon_steps"),
+    "unknown module": (lambda b: b.update(modules=["goal", "telepathy"]), "modules"),
+    "infinite position": (lambda b: b["agents"][0].update(position=[1e400, 0]), "position"),
+    "unknown field": (lambda b: b.update(colour="red"), "colour"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_SNAPSHOTS))
+def test_bad_snapshots_are_422_problems_that_name_the_field(client, snapshot_body, case):
+    change, expected = BAD_SNAPSHOTS[case]
+    body = copy.deepcopy(snapshot_body)
+    change(body)
+    response = client.post("/v1/sessions/s/snapshots", content=json.dumps(body),
+                           headers={"content-type": "application/json"})
+    assert response.status_code == 422, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    problem = response.json()
+    assert problem["status"] == 422 and problem["instance"] == "/v1/sessions/s/snapshots"
+    assert expected in json.dumps(problem["errors"]), problem
+    assert client.get("/v1/sessions/s").status_code == 404  # nothing created
+
+
+def test_nan_coordinates_are_refused(client, snapshot_body):
+    response = client.post("/v1/sessions/s/snapshots", content=nan_body(snapshot_body),
+                           headers={"content-type": "application/json"})
+    assert response.status_code == 422
+    assert "agents[0].position" in json.dumps(response.json()["errors"])
+
+
+def test_a_refused_snapshot_leaves_the_session_exactly_as_it_was(client, snapshot_body):
+    client.post("/v1/sessions/s/snapshots", json=snapshot_body)
+    client.post("/v1/sessions/s/snapshots", json=moved(snapshot_body))
+    before = client.get("/v1/sessions/s").json()
+    stale = client.post("/v1/sessions/s/snapshots", json=moved(snapshot_body, dt=0.2))
+    assert stale.status_code == 409 and stale.json()["errors"][0]["field"] == "timestamp"
+    other_frame = moved(snapshot_body, dt=0.8)
+    other_frame["frame_id"] = "map"
+    assert client.post("/v1/sessions/s/snapshots", json=other_frame).status_code == 409
+    broken = moved(snapshot_body, dt=0.8)
+    broken["groups"] = [["ghost"]]
+    assert client.post("/v1/sessions/s/snapshots", json=broken).status_code == 422
+    assert client.get("/v1/sessions/s").json() == before
+    # And it goes on from where it was.
+    assert client.post("/v1/sessions/s/snapshots",
+                       json=moved(snapshot_body, dt=0.8)).status_code == 200
+
+
+def test_limits(make_client, snapshot_body):
+    client = make_client(max_agents=3, max_body_bytes=2000)
+    response = client.post("/v1/sessions/s/snapshots", json=snapshot_body)
+    assert response.status_code == 422
+    assert response.json()["errors"][0] == {"field": "agents",
+                                            "reason": "9 agents, the limit is 3"}
+    big = dict(snapshot_body, frame_id="x" * 100, obstacles={"segments": [
+        [[i, 0], [i, 1]] for i in range(100)]})
+    response = client.post("/v1/sessions/s/snapshots", json=big)
+    assert response.status_code == 413 and response.json()["title"] == "Request too large"
+    response = client.post("/v1/sessions/s/snapshots", content=b"timestamp=1",
+                           headers={"content-type": "application/x-www-form-urlencoded"})
+    assert response.status_code == 415
+    response = client.post("/v1/sessions/bad%20id!/snapshots", json=snapshot_body)
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["field"] == "session_id"
+
+
+def test_sessions_expire_and_the_oldest_is_evicted_beyond_the_cap(make_client, snapshot_body):
+    client = make_client(max_sessions=2)
+    for name in ("a", "b", "c"):
+        assert client.post(f"/v1/sessions/{name}/snapshots", json=snapshot_body).status_code \
+            == 200
+    assert client.get("/v1/sessions/a").status_code == 404
+    assert client.get("/v1/sessions/c").status_code == 200
+    metrics = client.get("/metrics").text
+    assert 'sfmgnet_sessions_evicted_total{reason="lru"} 1.0' in metrics
+    assert "sfmgnet_sessions 2.0" in metrics
+    expiring = make_client(session_ttl_s=0.0)
+    expiring.post("/v1/sessions/x/snapshots", json=snapshot_body)
+    assert expiring.get("/v1/sessions/x").status_code == 404
+
+
+def test_bearer_auth(make_client, predict_body):
+    client = make_client(api_keys=("k-one", "k-two"))
+    assert client.post("/v1/predict", json=predict_body).status_code == 401
+    wrong = client.post("/v1/predict", json=predict_body,
+                        headers={"Authorization": "Bearer nope"})
+    assert wrong.status_code == 401
+    assert wrong.headers["content-type"] == "application/problem+json"
+    assert "nope" not in wrong.text
+    ok = client.post("/v1/predict", json=predict_body,
+                     headers={"Authorization": "Bearer k-two"})
+    assert ok.status_code == 200
+    for open_route in ("/healthz", "/metrics", "/docs", "/openapi.json"):
+        assert client.get(open_route).status_code == 200
+
+
+def test_batch_scores_futures_with_the_same_predictions_as_predict(client, predict_body):
+    single = client.post("/v1/predict", json=predict_body).json()
+    scene = copy.deepcopy(predict_body)
+    target = single["agents"][0]
+    # Ground truth one metre off the prediction at every step: ADE = FDE = 1.
+    scene["future"] = {target["id"]: [[x + 1.0, y] for x, y in target["trajectory"]]}
+    response = client.post("/v1/batch", json={"scenes": [scene, predict_body]})
+    assert response.status_code == 200, response.text
+    body = response.json()
+    assert body["metrics"]["agents"] == 1
+    assert body["metrics"]["ade"] == pytest.approx(1.0) and body["metrics"]["fde"] == \
+        pytest.approx(1.0)
+    for result in body["results"]:
+        for a, b in zip(result["agents"], single["agents"], strict=True):
+            np.testing.assert_allclose(a["trajectory"], b["trajectory"], atol=1e-6)
+    bad = copy.deepcopy(scene)
+    bad["future"] = {target["id"]: [[0, 0]] * 3}
+    response = client.post("/v1/batch", json={"scenes": [predict_body, bad]})
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["field"] == f"scenes[1].future.{target['id']}"
+
+
+def test_model_health_ready_and_metrics(client, predict_body):
+    card = client.get("/v1/model").json()
+    assert card["loaded"]["ready"] and card["onnx_sha256"] == card["loaded"]["sha256"]
+    assert client.get("/healthz").json() == {"status": "ok"}
+    assert client.get("/readyz").json()["status"] == "ready"
+    client.post("/v1/predict", json=predict_body)
+    metrics = client.get("/metrics").text
+    assert 'sfmgnet_requests_total{method="POST",route="/v1/predict",status="200"}' in metrics
+    assert "sfmgnet_inference_seconds_count" in metrics
+    assert client.get("/nowhere").json()["status"] == 404
+
+
+def test_docs_are_served_without_a_cdn(client):
+    page = client.get("/docs").text
+    assert "cdn" not in page.lower()
+    for asset in ("swagger-ui-bundle.js", "swagger-ui.css"):
+        src = next(part for part in page.split('"') if part.endswith(asset))
+        assert client.get(src).status_code == 200
+    assert client.get("/redoc").status_code == 200
+
+
+def test_openapi_yaml_is_the_apps_schema(client):
+    with open("openapi.yaml") as handle:
+        committed = yaml.safe_load(handle)
+    assert committed == client.get("/openapi.json").json(), (
+        "openapi.yaml is stale: run `sfmgnet openapi`")

@@ -1,0 +1,124 @@
+"""A real uvicorn process on a free loopback port, driven by the typed clients; and a replay of
+a real ETH stretch through a session, which must predict what `sfmgnet evaluate`'s ONNX path
+predicts on the same windows."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clients.http_client import AsyncSFMGNetClient, SFMGNetAPIError, SFMGNetClient
+from clients.replay import recording_frames, replay
+from tests.service.conftest import moved
+
+DATA_ROOT = Path(os.environ.get("SFMGNET_DATA", "../shared/datasets/opentraj"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[str]:
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--host", "127.0.0.1", "--port",
+         str(port), "--model", "models/sfmgnet.onnx"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+    deadline = time.monotonic() + 90
+    while not probe.ready():
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            raise RuntimeError(f"server did not start: {process.stdout.read().decode()}")
+        time.sleep(0.3)
+    probe.close()
+    yield url
+    process.terminate()
+    # SIGTERM: uvicorn finishes in-flight requests, runs the shutdown, then re-raises the
+    # signal so the exit status says how it ended.
+    assert process.wait(timeout=30) in (0, -15)
+    assert "Application shutdown complete" in process.stdout.read().decode()
+
+
+def test_the_client_against_a_real_server(server, predict_body, snapshot_body):
+    with SFMGNetClient(server) as client:
+        prediction = client.predict(predict_body)
+        assert [a.status for a in prediction.agents] == ["predicted"] * len(predict_body["agents"])
+        assert len(prediction.agents[0].trajectory) == 12
+        assert client.model()["loaded"]["ready"]
+        client.snapshot("real-1", snapshot_body)
+        state = client.snapshot("real-1", moved(snapshot_body))
+        assert state.agents[0].status == "predicted"
+        with pytest.raises(SFMGNetAPIError) as refused:
+            client.snapshot("real-1", snapshot_body)  # older than the last
+        assert refused.value.status == 409
+        assert refused.value.problem["errors"][0]["field"] == "timestamp"
+        assert client.session("real-1").snapshots == 2
+        client.delete_session("real-1")
+
+
+def test_the_async_client(server, snapshot_body):
+    async def run() -> list[str]:
+        async with AsyncSFMGNetClient(server) as client:
+            await client.snapshot("async-1", snapshot_body)
+            response = await client.snapshot("async-1", moved(snapshot_body))
+            await client.delete_session("async-1")
+            return [a.status for a in response.agents]
+
+    assert set(asyncio.run(run())) == {"predicted"}
+
+
+def test_connection_errors_are_retried_with_backoff_then_raised():
+    import httpx
+
+    client = SFMGNetClient(f"http://127.0.0.1:{free_port()}", retries=2, backoff_s=0.1,
+                           timeout_s=1.0)
+    started = time.perf_counter()
+    with pytest.raises(httpx.ConnectError):
+        client.model()
+    assert time.perf_counter() - started >= 0.3  # 0.1 + 0.2 of backoff
+
+
+def test_replaying_eth_matches_the_evaluation_onnx_path(server):
+    from sfmgnet.data import load_scene
+    from sfmgnet.engine import Engine
+    from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor
+    from sfmgnet.evaluate.windows import OBS_STEPS, scene_windows
+
+    scene = load_scene(DATA_ROOT, "eth")
+    recording = scene.recording()
+    frames = recording_frames(recording, 4630, 4880, frame_id="eth_world")
+    with SFMGNetClient(server) as client:
+        result = replay(client, frames, "replay-test", speed=0)
+        goal_source = client.model()["goal_source"]
+    assert result.summary()["scored"] > 20
+    windows = scene_windows(scene)
+    stride = recording.tracks.frame_stride
+    now_frame = windows.start_frame + (OBS_STEPS - 1) * stride
+    keep = (windows.start_frame >= 4630) & (now_frame + 12 * stride <= 4880)
+    windows = windows.select(keep)
+    engine = Engine(Path("models/sfmgnet.onnx"))
+    evaluated = SFMGNetONNXPredictor(engine, goal_source=goal_source).predict(windows)
+    differences = []
+    for s, a in zip(*np.nonzero(windows.target_mask), strict=True):
+        key = (str(int(windows.agent_id[s, a])), int(now_frame[keep][s]))
+        if key in result.predictions:
+            differences.append(np.abs(result.predictions[key] - evaluated.positions[s, a]).max())
+    assert len(differences) > 20
+    differences = np.array(differences)
+    # The same windows, goals and neighbours give the same rollout; a neighbour the session
+    # keeps across a missed frame (the protocol drops it) may change a few.
+    assert np.mean(differences < 1e-6) > 0.9, np.sort(differences)[-10:]
