@@ -2,12 +2,17 @@ from __future__ import annotations
 
 import copy
 import json
+import socket
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 
+from clients.http_client import SFMGNetClient
 from service.app import create_app
 from service.settings import Settings
 from sfmgnet.engine import Engine
@@ -59,3 +64,33 @@ def moved(snapshot: dict, dt: float = 0.4, dx: float = 0.5) -> dict:
     for agent in later["agents"]:
         agent["position"] = [agent["position"][0] + dx, agent["position"][1]]
     return later
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def server() -> Iterator[str]:
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--host", "127.0.0.1", "--port",
+         str(port), "--model", "models/sfmgnet.onnx"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+    deadline = time.monotonic() + 90
+    while not probe.ready():
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            raise RuntimeError(f"server did not start: {process.stdout.read().decode()}")
+        time.sleep(0.3)
+    probe.close()
+    yield url
+    process.terminate()
+    # SIGTERM: uvicorn finishes in-flight requests, runs the shutdown, then re-raises the
+    # signal so the exit status says how it ended.
+    assert process.wait(timeout=30) in (0, -15)
+    assert "Application shutdown complete" in process.stdout.read().decode()

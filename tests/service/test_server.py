@@ -6,11 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
-import subprocess
-import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -18,39 +14,9 @@ import pytest
 
 from clients.http_client import AsyncSFMGNetClient, SFMGNetAPIError, SFMGNetClient
 from clients.replay import recording_frames, replay
-from tests.service.conftest import moved
+from tests.service.conftest import free_port, moved
 
 DATA_ROOT = Path(os.environ.get("SFMGNET_DATA", "../shared/datasets/opentraj"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def server() -> Iterator[str]:
-    port = free_port()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sfmgnet.cli", "serve", "--host", "127.0.0.1", "--port",
-         str(port), "--model", "models/sfmgnet.onnx"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
-    deadline = time.monotonic() + 90
-    while not probe.ready():
-        if process.poll() is not None or time.monotonic() > deadline:
-            process.kill()
-            raise RuntimeError(f"server did not start: {process.stdout.read().decode()}")
-        time.sleep(0.3)
-    probe.close()
-    yield url
-    process.terminate()
-    # SIGTERM: uvicorn finishes in-flight requests, runs the shutdown, then re-raises the
-    # signal so the exit status says how it ended.
-    assert process.wait(timeout=30) in (0, -15)
-    assert "Application shutdown complete" in process.stdout.read().decode()
 
 
 def test_the_client_against_a_real_server(server, predict_body, snapshot_body):
