@@ -85,6 +85,6 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
             differences.append(np.abs(result.predictions[key] - evaluated.positions[s, a]).max())
     assert len(differences) > 20
     differences = np.array(differences)
-    # The same windows, goals and neighbours give the same rollout; a neighbour the session
-    # keeps across a missed frame (the protocol drops it) may change a few.
-    assert np.mean(differences < 1e-6) > 0.9, np.sort(differences)[-10:]
+    # The same windows, goals and neighbours give the same rollout, to the 1e-4 m
+    # (measured: all 47 within 2e-6 m, most within 1e-11).
+    assert differences.max() < 1e-4, np.sort(differences)[-5:]
