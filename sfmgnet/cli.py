@@ -489,6 +489,7 @@ def cmd_replay(args: argparse.Namespace) -> None:
         recording = load_scene(_data_root(args), args.scene).recording(args.recording)
     except (SceneUnavailableError, KeyError) as error:
         raise CommandError(str(error).strip("'\"")) from error
+    logging.getLogger("httpx").setLevel(logging.WARNING)  # not one line per snapshot
     first, last = args.frames if args.frames else (None, None)
     frames = recording_frames(recording, first, last, frame_id=f"{args.scene}_world")
     if not frames:
