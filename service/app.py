@@ -42,6 +42,7 @@ from service.problems import (
     invalid,
     problem_response,
 )
+from service.redis_store import RedisSessionStore, StoreUnavailableError
 from service.schemas import (
     BatchMetrics,
     BatchRequest,
@@ -62,6 +63,8 @@ from sfmgnet.engine import Engine
 logger = logging.getLogger("service")
 EXAMPLES = Path(__file__).parent / "examples"
 SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
+#: Compare-and-set attempts of a snapshot against the shared store before answering 503.
+SHARED_STORE_ATTEMPTS = 8
 SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
                                      description="1-64 of A-Z a-z 0-9 . _ ~ -")]
 
@@ -148,10 +151,23 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     inference_time = Histogram("sfmgnet_inference_seconds", "engine time per call",
                                registry=registry,
                                buckets=(0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 1, 5))
-    store = SessionStore(settings.session_ttl_s, settings.max_sessions, GoalConfig())
-    Gauge("sfmgnet_sessions", "live sessions", registry=registry).set_function(
-        lambda: len(store))
+    shared = settings.session_store != "memory"
+    if shared:
+        store: Any = RedisSessionStore(settings.session_store, settings.session_ttl_s,
+                                       GoalConfig())
+    else:
+        store = SessionStore(settings.session_ttl_s, settings.max_sessions, GoalConfig())
+        Gauge("sfmgnet_sessions", "live sessions", registry=registry).set_function(
+            lambda: len(store))
     registry.register(_EvictionCollector(store))
+
+    async def store_call(awaitable):
+        try:
+            return await awaitable
+        except StoreUnavailableError as error:
+            raise Problem(503, "Session store unavailable", "the shared session store did "
+                          "not answer; nothing was changed, retry later",
+                          headers={"Retry-After": "1"}) from error
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -243,6 +259,64 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     v1 = [Depends(authorized)]
 
+    def refuse_or_observe(session, body: SnapshotRequest) -> list[str]:
+        """Validate ``body`` against the session's state and apply its positions; a Problem
+        leaves the session untouched."""
+        if body.frame_id != session.frame_id:
+            raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this session "
+                          f"is in frame {session.frame_id!r}",
+                          [{"field": "frame_id", "reason": "differs from the session's"}])
+        if session.last_timestamp is not None and not body.timestamp > session.last_timestamp:
+            raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not after the "
+                          f"session's last {session.last_timestamp}",
+                          [{"field": "timestamp", "reason": "not after the last"}])
+        if body.destinations and tuple(map(tuple, body.destinations)) != session.destinations:
+            raise Problem(409, "Destinations changed", "a session's destinations are fixed by "
+                          "its first snapshot; start a new session",
+                          [{"field": "destinations", "reason": "differ from the session's"}])
+        ids = [a.id for a in body.agents]
+        positions = np.array([a.position for a in body.agents], dtype=np.float64)
+        try:
+            session.observe(body.timestamp, ids, positions)
+        except ValueError as error:
+            raise invalid("agents", str(error)) from error
+        if body.obstacles is not None:
+            session.obstacles = body.obstacles
+        return ids
+
+    async def predict_session(session, ids: list[str], body: SnapshotRequest,
+                              engine: Engine) -> PredictionResponse:
+        tracks = [Track(i, np.array([h[0] for h in session.histories[i]]),
+                        np.array([h[1:] for h in session.histories[i]])) for i in ids]
+        estimate = session.tracker.estimate(ids)
+        scene_body = body.model_copy(update={"obstacles": session.obstacles})
+        scene, _ = scene_of(tracks, body.timestamp, scene_body, estimate, engine)
+        prediction = None
+        if scene is not None:
+            prediction = (await run_engine(engine, [scene],
+                                           inference.module_mask(body.modules)))[0]
+        return PredictionResponse(
+            session_id=session.session_id, timestamp=body.timestamp, step_s=ANNOTATION_STEP_S,
+            frame_id=body.frame_id, model=model_info(engine),
+            agents=agents_out(tracks, prediction, body.horizon_steps, estimate))
+
+    async def snapshot_shared(session_id: str, body: SnapshotRequest,
+                              engine: Engine) -> PredictionResponse:
+        """Optimistic concurrency: load, apply, compare-and-set; a replica that lost the race
+        reloads and applies its snapshot to the newer state."""
+        for _ in range(SHARED_STORE_ATTEMPTS):
+            session, version = await store_call(store.load(session_id))
+            if session is None:
+                session = store.new_session(session_id, body.frame_id,
+                                            [tuple(d) for d in body.destinations])
+            ids = refuse_or_observe(session, body)
+            response = await predict_session(session, ids, body, engine)
+            if await store_call(store.save(session, version)):
+                return response
+        raise Problem(503, "Session busy", f"session {session_id!r} changed under "
+                      f"{SHARED_STORE_ATTEMPTS} attempts in a row; retry",
+                      headers={"Retry-After": "1"})
+
     @app.post("/v1/sessions/{session_id}/snapshots", response_model=PredictionResponse,
               dependencies=v1, tags=["sessions"],
               summary="Send one scene snapshot; get every agent's predicted horizon")
@@ -252,57 +326,28 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                             ) -> PredictionResponse:
         engine = engine_of()
         check_agent_count(len(body.agents))
+        if shared:
+            return await snapshot_shared(session_id, body, engine)
         session, created = store.get_or_create(session_id, body.frame_id,
                                                [tuple(d) for d in body.destinations])
         async with session.lock:
             try:
-                if body.frame_id != session.frame_id:
-                    raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this "
-                                  f"session is in frame {session.frame_id!r}",
-                                  [{"field": "frame_id", "reason": "differs from the "
-                                    "session's"}])
-                if session.last_timestamp is not None and not body.timestamp > \
-                        session.last_timestamp:
-                    raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not "
-                                  f"after the session's last {session.last_timestamp}",
-                                  [{"field": "timestamp", "reason": "not after the last"}])
-                if body.destinations and tuple(map(tuple, body.destinations)) != \
-                        session.destinations:
-                    raise Problem(409, "Destinations changed", "a session's destinations are "
-                                  "fixed by its first snapshot; start a new session",
-                                  [{"field": "destinations", "reason": "differ from the "
-                                    "session's"}])
-                ids = [a.id for a in body.agents]
-                positions = np.array([a.position for a in body.agents], dtype=np.float64)
-                try:
-                    session.observe(body.timestamp, ids, positions)
-                except ValueError as error:
-                    raise invalid("agents", str(error)) from error
+                ids = refuse_or_observe(session, body)
             except Problem:
                 if created:
                     store.discard(session_id)
                 raise
-            if body.obstacles is not None:
-                session.obstacles = body.obstacles
-            tracks = [Track(i, np.array([h[0] for h in session.histories[i]]),
-                            np.array([h[1:] for h in session.histories[i]]))
-                      for i in ids]
-            estimate = session.tracker.estimate(ids)
-            scene_body = body.model_copy(update={"obstacles": session.obstacles})
-            scene, _ = scene_of(tracks, body.timestamp, scene_body, estimate, engine)
-            prediction = None
-            if scene is not None:
-                prediction = (await run_engine(engine, [scene],
-                                               inference.module_mask(body.modules)))[0]
-            return PredictionResponse(
-                session_id=session_id, timestamp=body.timestamp, step_s=ANNOTATION_STEP_S,
-                frame_id=body.frame_id, model=model_info(engine),
-                agents=agents_out(tracks, prediction, body.horizon_steps, estimate))
+            return await predict_session(session, ids, body, engine)
+
+    async def find_session(session_id: str):
+        if shared:
+            return (await store_call(store.load(session_id)))[0]
+        return store.get(session_id)
 
     @app.get("/v1/sessions/{session_id}", response_model=SessionState, dependencies=v1,
              tags=["sessions"], summary="Tracks, last timestamp and goal hypotheses")
     async def get_session(session_id: SessionId) -> SessionState:
-        session = store.get(session_id)
+        session = await find_session(session_id)
         if session is None:
             raise Problem(404, "Session not found", f"no session {session_id!r} (it may "
                           "have expired)")
@@ -323,7 +368,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     @app.delete("/v1/sessions/{session_id}", status_code=204, dependencies=v1,
                 tags=["sessions"], summary="Forget a session")
     async def delete_session(session_id: SessionId) -> Response:
-        if not store.delete(session_id):
+        deleted = await store_call(store.delete(session_id)) if shared else store.delete(
+            session_id)
+        if not deleted:
             raise Problem(404, "Session not found", f"no session {session_id!r}")
         return Response(status_code=204)
 
@@ -435,3 +482,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     _ = PROBLEM_MEDIA_TYPE
     return app
+
+
+def app_from_env() -> FastAPI:
+    """The app with settings from the environment (``uvicorn --factory``, several workers)."""
+    return create_app(Settings.from_env())

@@ -35,6 +35,7 @@ class Settings:
             sessions, least recently used evicted beyond it.
         api_keys: bearer tokens for /v1 (empty: no auth).
         ort_threads: ONNX Runtime intra-op threads.
+        session_store: "memory" (one process) or a Redis URL shared by several processes.
     """
 
     model_path: Path = Path("models/sfmgnet.onnx")
@@ -44,6 +45,7 @@ class Settings:
     max_sessions: int = 10_000
     api_keys: tuple[str, ...] = field(default=(), repr=False)
     ort_threads: int = 1
+    session_store: str = "memory"
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
@@ -55,6 +57,7 @@ class Settings:
             "max_sessions": _env_int("SFMGNET_MAX_SESSIONS", 10_000),
             "api_keys": read_api_keys(None),
             "ort_threads": _env_int("SFMGNET_ORT_THREADS", 1),
+            "session_store": os.environ.get("SFMGNET_SESSION_STORE", "memory"),
         }
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)  # type: ignore[arg-type]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -450,18 +451,34 @@ def cmd_serve(args: argparse.Namespace) -> None:
 
     if not args.model.is_file():
         raise CommandError(f"--model: no such file: {args.model} (run `sfmgnet export`)")
-    if args.workers != 1:
-        raise CommandError("--workers: the in-memory session store lives in one process; "
-                           "several workers would each see different sessions")
+    if args.workers < 1:
+        raise CommandError(f"--workers: {args.workers}; at least 1")
+    if args.workers > 1 and args.session_store == "memory":
+        raise CommandError("--workers: the in-memory session store lives in one process, so "
+                           "several workers would each see different sessions; use "
+                           "--session-store redis://HOST:PORT/DB")
+    if args.session_store != "memory" and not args.session_store.startswith(
+            ("redis://", "rediss://", "unix://")):
+        raise CommandError(f"--session-store: {args.session_store!r}; 'memory' or a Redis URL "
+                           "(redis://127.0.0.1:6379/0)")
     try:
         keys = read_api_keys(args.api_keys_file)
     except OSError as error:
         raise CommandError(f"--api-keys-file: {error}") from error
-    settings = Settings.from_env(model_path=args.model, api_keys=keys)
     if keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="info",
-                timeout_graceful_shutdown=10)
+    common = {"host": args.host, "port": args.port, "log_level": "info",
+              "timeout_graceful_shutdown": 10}
+    if args.workers > 1:
+        # Each worker builds its app from the environment.
+        os.environ.update({"SFMGNET_MODEL": str(args.model),
+                           "SFMGNET_SESSION_STORE": args.session_store,
+                           "SFMGNET_API_KEYS": ",".join(keys)})
+        uvicorn.run("service.app:app_from_env", factory=True, workers=args.workers, **common)
+        return
+    settings = Settings.from_env(model_path=args.model, api_keys=keys,
+                                 session_store=args.session_store)
+    uvicorn.run(create_app(settings), **common)
 
 
 def cmd_openapi(args: argparse.Namespace) -> None:
@@ -679,7 +696,10 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--api-keys-file", type=Path, default=None,
                        help="bearer tokens, one per line")
     serve.add_argument("--workers", type=int, default=1,
-                       help="worker processes (only 1 with the in-memory session store)")
+                       help="worker processes (more than 1 needs the Redis session store)")
+    serve.add_argument("--session-store", default="memory",
+                       help="'memory' (one process) or a Redis URL shared by every worker and "
+                            "replica, e.g. redis://127.0.0.1:6379/0")
     serve.set_defaults(handler=cmd_serve)
 
     replay_cmd = commands.add_parser(

@@ -1,0 +1,114 @@
+"""Sessions in Redis, shared by several server processes.
+
+A session is one Redis hash: ``version`` and ``state``, the whole session as JSON (track
+histories, obstacles, the IMM tracker's arrays as lists; never pickle). Writes are
+compare-and-set on the version in one Lua script, so two replicas applying snapshots to one
+session never lose one: the loser reloads and applies its snapshot again. Idle sessions expire
+by Redis TTL.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import redis.asyncio as redis
+from redis.exceptions import RedisError
+
+from service.schemas import ObstaclesIn
+from service.sessions import Session
+from sfmgnet.config import GoalConfig
+from sfmgnet.goals.tracker import GoalTracker, state_to_json
+
+_PREFIX = "sfmgnet:session:"
+# KEYS[1] session key; ARGV: expected version, new version, state, ttl seconds.
+_COMPARE_AND_SET = """
+local current = redis.call('HGET', KEYS[1], 'version')
+if (current == false and ARGV[1] == '0') or current == ARGV[1] then
+  redis.call('HSET', KEYS[1], 'version', ARGV[2], 'state', ARGV[3])
+  redis.call('EXPIRE', KEYS[1], ARGV[4])
+  return 1
+end
+return 0
+"""
+
+
+class StoreUnavailableError(RuntimeError):
+    """Redis did not answer; nothing was written."""
+
+
+def session_to_json(session: Session) -> str:
+    return json.dumps({
+        "session_id": session.session_id,
+        "frame_id": session.frame_id,
+        "destinations": [list(d) for d in session.destinations],
+        "histories": {k: [list(h) for h in v] for k, v in session.histories.items()},
+        "obstacles": None if session.obstacles is None else session.obstacles.model_dump(),
+        "last_timestamp": session.last_timestamp,
+        "snapshots": session.snapshots,
+        "tracker": state_to_json(session.tracker.to_state()),
+    })
+
+
+def session_from_json(text: str | bytes) -> Session:
+    data: dict[str, Any] = json.loads(text)
+    obstacles = data["obstacles"]
+    return Session(
+        session_id=data["session_id"],
+        frame_id=data["frame_id"],
+        destinations=tuple(tuple(d) for d in data["destinations"]),
+        tracker=GoalTracker.from_state(data["tracker"]),
+        histories={k: [tuple(h) for h in v] for k, v in data["histories"].items()},
+        obstacles=None if obstacles is None else ObstaclesIn.model_validate(obstacles),
+        last_timestamp=data["last_timestamp"],
+        snapshots=data["snapshots"],
+    )
+
+
+class RedisSessionStore:
+    """Versioned sessions in Redis (see the module docstring)."""
+
+    def __init__(self, url: str, ttl_s: float, goal_config: GoalConfig | None = None) -> None:
+        self.url = url
+        self.ttl_s = max(1, round(ttl_s))
+        self.goal_config = goal_config or GoalConfig()
+        self.client = redis.Redis.from_url(url, socket_timeout=2.0, socket_connect_timeout=2.0)
+        self._cas = self.client.register_script(_COMPARE_AND_SET)
+        self.evicted = {"ttl": 0, "lru": 0}  # Redis expires sessions itself
+
+    def new_session(self, session_id: str, frame_id: str | None,
+                    destinations: list[tuple[float, float]]) -> Session:
+        return Session(session_id, frame_id, tuple(map(tuple, destinations)),
+                       GoalTracker(self.goal_config, destinations or None))
+
+    async def load(self, session_id: str) -> tuple[Session | None, int]:
+        """The session and its version (0: none)."""
+        try:
+            version, state = await self.client.hmget(_PREFIX + session_id, "version", "state")
+        except (RedisError, OSError) as error:
+            raise StoreUnavailableError(str(error)) from error
+        if version is None or state is None:
+            return None, 0
+        return session_from_json(state), int(version)
+
+    async def save(self, session: Session, expected_version: int) -> bool:
+        """Write if nobody else wrote since ``expected_version``; False when someone did."""
+        try:
+            written = await self._cas(keys=[_PREFIX + session.session_id],
+                                      args=[expected_version, expected_version + 1,
+                                            session_to_json(session), self.ttl_s])
+        except (RedisError, OSError) as error:
+            raise StoreUnavailableError(str(error)) from error
+        return bool(written)
+
+    async def delete(self, session_id: str) -> bool:
+        try:
+            return bool(await self.client.delete(_PREFIX + session_id))
+        except (RedisError, OSError) as error:
+            raise StoreUnavailableError(str(error)) from error
+
+    async def count(self) -> int:
+        try:
+            return sum([1 async for _ in self.client.scan_iter(match=_PREFIX + "*", count=500)])
+        except (RedisError, OSError):
+            return -1

@@ -1,0 +1,184 @@
+"""Several server processes sharing sessions through one real Redis: they predict exactly what
+one process predicts, a restart loses nothing, concurrent writers lose no snapshot, and a Redis
+outage is a clean 503 that heals by itself.
+
+.ci/run installs Debian's redis-server and sets SFMGNET_REQUIRE_REDIS=1, so there a missing
+server fails these tests instead of skipping them."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import httpx
+import pytest
+
+from clients.http_client import SFMGNetClient
+from tests.service.conftest import free_port, moved
+
+REDIS = shutil.which("redis-server")
+
+
+def start_redis(port: int) -> subprocess.Popen:
+    process = subprocess.Popen([REDIS, "--port", str(port), "--bind", "127.0.0.1", "--save", "",
+                                "--appendonly", "no"], stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            import redis
+
+            if redis.Redis(port=port, socket_timeout=0.5).ping():
+                return process
+        except Exception:
+            time.sleep(0.1)
+    process.kill()
+    raise RuntimeError("redis-server did not start")
+
+
+def start_service(store_url: str) -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port),
+         "--model", "models/sfmgnet.onnx", "--session-store", store_url],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+    deadline = time.monotonic() + 90
+    while not probe.ready():
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            raise RuntimeError(process.stdout.read().decode())
+        time.sleep(0.3)
+    return process, url
+
+
+def require_redis() -> None:
+    if REDIS is None:
+        if os.environ.get("SFMGNET_REQUIRE_REDIS") == "1":
+            pytest.fail("redis-server is not installed (.ci/run installs it)")
+        pytest.skip("no redis-server here; CI runs these tests (SFMGNET_REQUIRE_REDIS=1)")
+
+
+@pytest.fixture
+def redis_url() -> Iterator[str]:
+    require_redis()
+    port = free_port()
+    process = start_redis(port)
+    yield f"redis://127.0.0.1:{port}/0"
+    process.kill()
+    process.wait()
+
+
+def sequence(snapshot: dict, n: int) -> list[dict]:
+    return [moved(snapshot, dt=0.4 * k, dx=0.5 * k) for k in range(n)]
+
+
+def trajectories(body: dict) -> list:
+    return [(a["id"], a["status"], a["trajectory"]) for a in body["agents"]]
+
+
+def test_two_servers_and_a_restart_predict_exactly_what_one_process_does(
+        redis_url, client, snapshot_body):
+    snapshots = sequence(snapshot_body, 6)
+    reference = [trajectories(client.post("/v1/sessions/shared/snapshots", json=s).json())
+                 for s in snapshots]
+    first, url_a = start_service(redis_url)
+    second, url_b = start_service(redis_url)
+    try:
+        got = []
+        for k, snapshot in enumerate(snapshots[:3]):
+            url = url_a if k % 2 == 0 else url_b
+            got.append(trajectories(httpx.post(f"{url}/v1/sessions/shared/snapshots",
+                                               json=snapshot, timeout=30).json()))
+        first.terminate()  # a replica dies mid-session ...
+        first.wait(timeout=30)
+        first, url_a = start_service(redis_url)  # ... and comes back on the same Redis
+        for k, snapshot in enumerate(snapshots[3:], start=3):
+            url = url_a if k % 2 == 0 else url_b
+            got.append(trajectories(httpx.post(f"{url}/v1/sessions/shared/snapshots",
+                                               json=snapshot, timeout=30).json()))
+        assert got == reference  # exactly: the state round-trips through JSON losslessly
+        state = httpx.get(f"{url_b}/v1/sessions/shared").json()
+        assert state["snapshots"] == 6
+    finally:
+        for process in (first, second):
+            process.kill()
+
+
+def test_concurrent_writers_lose_no_snapshot(redis_url, snapshot_body):
+    first, url_a = start_service(redis_url)
+    second, url_b = start_service(redis_url)
+    try:
+        async def send() -> list[int]:
+            async with httpx.AsyncClient(timeout=60) as http:
+                await http.post(f"{url_a}/v1/sessions/race/snapshots", json=snapshot_body)
+                tasks = [http.post(f"{(url_a, url_b)[k % 2]}/v1/sessions/race/snapshots",
+                                   json=moved(snapshot_body, dt=0.4 * k, dx=0.5 * k))
+                         for k in range(1, 13)]
+                return [r.status_code for r in await asyncio.gather(*tasks)]
+
+        statuses = asyncio.run(send())
+        # Each either applied (200) or, arriving after a later one, was refused as stale
+        # (409); none was silently overwritten.
+        assert set(statuses) <= {200, 409}, statuses
+        state = httpx.get(f"{url_b}/v1/sessions/race").json()
+        assert state["snapshots"] == 1 + statuses.count(200)
+    finally:
+        first.kill()
+        second.kill()
+
+
+def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
+    require_redis()
+    port = free_port()
+    redis_process = start_redis(port)
+    service, url = start_service(f"redis://127.0.0.1:{port}/0")
+    try:
+        assert httpx.post(f"{url}/v1/sessions/a/snapshots", json=snapshot_body,
+                          timeout=30).status_code == 200
+        redis_process.kill()
+        redis_process.wait()
+        response = httpx.post(f"{url}/v1/sessions/a/snapshots", json=moved(snapshot_body),
+                              timeout=30)
+        assert response.status_code == 503
+        assert response.headers["content-type"] == "application/problem+json"
+        assert httpx.get(f"{url}/v1/sessions/a", timeout=30).status_code == 503
+        assert httpx.get(f"{url}/healthz").status_code == 200  # the process is fine
+        redis_process = start_redis(port)  # Redis is back (empty: it kept nothing)
+        response = httpx.post(f"{url}/v1/sessions/b/snapshots", json=snapshot_body, timeout=30)
+        assert response.status_code == 200, response.text
+    finally:
+        service.kill()
+        redis_process.kill()
+
+
+def test_several_workers_need_the_shared_store(redis_url, capsys, snapshot_body):
+    from sfmgnet.cli import main
+
+    assert main(["serve", "--workers", "2"]) == 1
+    assert "use --session-store redis://" in capsys.readouterr().err
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--workers", "2",
+         "--session-store", redis_url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+        deadline = time.monotonic() + 90
+        while not probe.ready():
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.3)
+        for k, snapshot in enumerate(sequence(snapshot_body, 4)):
+            response = httpx.post(f"{url}/v1/sessions/w/snapshots", json=snapshot, timeout=30)
+            assert response.status_code == 200, response.text
+            assert response.json()["agents"][0]["status"] == ("warming_up" if k == 0 else
+                                                              "predicted")
+        assert httpx.get(f"{url}/v1/sessions/w").json()["snapshots"] == 4
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
