@@ -6,9 +6,13 @@ from __future__ import annotations
 
 import asyncio
 import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 
@@ -88,3 +92,32 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     # The same windows, goals and neighbours give the same rollout, to the 1e-4 m
     # (measured: all 47 within 2e-6 m, most within 1e-11).
     assert differences.max() < 1e-4, np.sort(differences)[-5:]
+
+
+def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones(
+        predict_body):
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--model",
+         "models/sfmgnet.onnx"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+    deadline = time.monotonic() + 90
+    while not probe.ready():
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.3)
+
+    async def burst() -> list[int]:
+        async with httpx.AsyncClient(base_url=url, timeout=60) as http:
+            tasks = [asyncio.create_task(http.post("/v1/predict", json=predict_body))
+                     for _ in range(12)]
+            await asyncio.sleep(0.15)  # all sent and accepted; most still waiting for the engine
+            process.send_signal(signal.SIGTERM)
+            return [r.status_code for r in await asyncio.gather(*tasks)]
+
+    statuses = asyncio.run(burst())
+    assert statuses == [200] * 12  # every request in flight at SIGTERM was answered
+    process.wait(timeout=30)
+    with pytest.raises(httpx.ConnectError):
+        httpx.post(f"{url}/v1/predict", json=predict_body, timeout=5)
+    assert "Application shutdown complete" in process.stdout.read().decode()
