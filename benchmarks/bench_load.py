@@ -70,9 +70,11 @@ def snapshot(session: int, k: int) -> dict[str, Any]:
         for a in range(AGENTS)]}
 
 
-async def load(url: str, rate: float, sessions: int, seconds: float) -> dict[str, Any]:
+async def load(url: str, rate: float, sessions: int, seconds: float, tag: str
+               ) -> dict[str, Any]:
     latencies: list[float] = []
     errors: dict[str, int] = {}
+    details: list[str] = []
     period = sessions / rate  # each session's pace
     stop = time.perf_counter() + seconds
     generation = [0] * sessions  # sessions are renamed every 20 snapshots: old ones expire
@@ -88,12 +90,14 @@ async def load(url: str, rate: float, sessions: int, seconds: float) -> dict[str
                 k = 0
             sent = time.perf_counter()
             try:
-                response = await http.post(f"/v1/sessions/s{s}-g{generation[s]}/snapshots",
+                response = await http.post(f"/v1/sessions/{tag}-s{s}-g{generation[s]}/snapshots",
                                            json=snapshot(s, k))
                 latencies.append(time.perf_counter() - sent)
                 if response.status_code != 200:
                     errors[str(response.status_code)] = errors.get(
                         str(response.status_code), 0) + 1
+                    if len(details) < 5:
+                        details.append(response.text[:300])
             except httpx.HTTPError as error:
                 errors[type(error).__name__] = errors.get(type(error).__name__, 0) + 1
             k += 1
@@ -105,7 +109,7 @@ async def load(url: str, rate: float, sessions: int, seconds: float) -> dict[str
         elapsed = time.perf_counter() - started
     ordered = sorted(latencies)
     return {"requests": len(latencies), "requests_per_s": len(latencies) / elapsed,
-            "errors": errors, "p50_ms": 1e3 * statistics.median(ordered),
+            "errors": errors, "error_examples": details, "p50_ms": 1e3 * statistics.median(ordered),
             "p99_ms": 1e3 * ordered[int(0.99 * (len(ordered) - 1))]}
 
 
@@ -115,11 +119,12 @@ def main() -> None:
     parser.add_argument("--sessions", type=int, default=100)
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--only-redis", action="store_true")
     args = parser.parse_args()
     env = {"SFMGNET_SESSION_TTL_S": "10"}
     results: dict[str, Any] = {"target_rate_per_s": args.rate, "sessions": args.sessions,
                                "seconds": args.seconds, "agents_per_snapshot": AGENTS}
-    runs = [("in-memory, 1 worker", [], None)]
+    runs = [] if args.only_redis else [("in-memory, 1 worker", [], None)]
     redis = None
     if shutil.which("redis-server"):
         redis_port = free_port()
@@ -127,13 +132,15 @@ def main() -> None:
                                   "--appendonly", "no"], stdout=subprocess.DEVNULL)
         time.sleep(0.5)
         store = f"redis://127.0.0.1:{redis_port}/0"
-        runs += [("redis, 1 worker", ["--session-store", store], None),
-                 ("redis, 2 workers", ["--session-store", store, "--workers", "2"], None)]
+        runs += [] if args.only_redis else [("redis, 1 worker", ["--session-store", store],
+                                              None)]
+        runs += [("redis, 2 workers", ["--session-store", store, "--workers", "2"], None)]
     try:
-        for name, serve_args, _ in runs:
+        for n, (name, serve_args, _) in enumerate(runs):
             process, url = start(serve_args, env)
             before = rss_mb(process.pid)
-            row = asyncio.run(load(url, args.rate, args.sessions, args.seconds))
+            # Each run its own session names: runs share one Redis.
+            row = asyncio.run(load(url, args.rate, args.sessions, args.seconds, f"run{n}"))
             row["rss_mb_start"], row["rss_mb_end"] = before, rss_mb(process.pid)
             process.terminate()
             process.wait(timeout=60)
