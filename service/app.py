@@ -174,7 +174,15 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if app.state.engine is None:
             app.state.engine = await run_in_threadpool(
                 Engine, settings.model_path, settings.ort_threads)
+        grpc_server = None
+        if settings.grpc_port is not None:
+            from service.grpc_server import start_grpc
+
+            grpc_server = await start_grpc(app, settings.grpc_host, settings.grpc_port)
+            logger.info("gRPC on %s:%d", settings.grpc_host, settings.grpc_port)
         yield
+        if grpc_server is not None:
+            await grpc_server.stop(grace=5)
 
     app = FastAPIOffline(
         title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,

@@ -36,6 +36,7 @@ class Settings:
         api_keys: bearer tokens for /v1 (empty: no auth).
         ort_threads: ONNX Runtime intra-op threads.
         session_store: "memory" (one process) or a Redis URL shared by several processes.
+        grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address.
     """
 
     model_path: Path = Path("models/sfmgnet.onnx")
@@ -46,6 +47,8 @@ class Settings:
     api_keys: tuple[str, ...] = field(default=(), repr=False)
     ort_threads: int = 1
     session_store: str = "memory"
+    grpc_port: int | None = None
+    grpc_host: str = "127.0.0.1"
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:

@@ -469,6 +469,9 @@ def cmd_serve(args: argparse.Namespace) -> None:
         logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
     common = {"host": args.host, "port": args.port, "log_level": "info",
               "timeout_graceful_shutdown": 10}
+    if args.workers > 1 and args.grpc_port is not None:
+        raise CommandError("--grpc-port: gRPC is served by one process (run one replica per "
+                           "port on the shared Redis store instead of --workers)")
     if args.workers > 1:
         # Each worker builds its app from the environment.
         os.environ.update({"SFMGNET_MODEL": str(args.model),
@@ -477,7 +480,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
         uvicorn.run("service.app:app_from_env", factory=True, workers=args.workers, **common)
         return
     settings = Settings.from_env(model_path=args.model, api_keys=keys,
-                                 session_store=args.session_store)
+                                 session_store=args.session_store, grpc_port=args.grpc_port,
+                                 grpc_host=args.host)
     uvicorn.run(create_app(settings), **common)
 
 
@@ -697,6 +701,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="bearer tokens, one per line")
     serve.add_argument("--workers", type=int, default=1,
                        help="worker processes (more than 1 needs the Redis session store)")
+    serve.add_argument("--grpc-port", type=int, default=None,
+                       help="also serve gRPC (sfmgnet.v1.Predictor, health, reflection) here")
     serve.add_argument("--session-store", default="memory",
                        help="'memory' (one process) or a Redis URL shared by every worker and "
                             "replica, e.g. redis://127.0.0.1:6379/0")

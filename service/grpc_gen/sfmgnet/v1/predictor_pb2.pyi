@@ -1,0 +1,259 @@
+from google.protobuf.internal import containers as _containers
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class Point(_message.Message):
+    __slots__ = ("x", "y")
+    X_FIELD_NUMBER: _ClassVar[int]
+    Y_FIELD_NUMBER: _ClassVar[int]
+    x: float
+    y: float
+    def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ...) -> None: ...
+
+class Segment(_message.Message):
+    __slots__ = ("a", "b")
+    A_FIELD_NUMBER: _ClassVar[int]
+    B_FIELD_NUMBER: _ClassVar[int]
+    a: Point
+    b: Point
+    def __init__(self, a: _Optional[_Union[Point, _Mapping]] = ..., b: _Optional[_Union[Point, _Mapping]] = ...) -> None: ...
+
+class Circle(_message.Message):
+    __slots__ = ("center", "radius")
+    CENTER_FIELD_NUMBER: _ClassVar[int]
+    RADIUS_FIELD_NUMBER: _ClassVar[int]
+    center: Point
+    radius: float
+    def __init__(self, center: _Optional[_Union[Point, _Mapping]] = ..., radius: _Optional[float] = ...) -> None: ...
+
+class Obstacles(_message.Message):
+    __slots__ = ("segments", "circles")
+    SEGMENTS_FIELD_NUMBER: _ClassVar[int]
+    CIRCLES_FIELD_NUMBER: _ClassVar[int]
+    segments: _containers.RepeatedCompositeFieldContainer[Segment]
+    circles: _containers.RepeatedCompositeFieldContainer[Circle]
+    def __init__(self, segments: _Optional[_Iterable[_Union[Segment, _Mapping]]] = ..., circles: _Optional[_Iterable[_Union[Circle, _Mapping]]] = ...) -> None: ...
+
+class Group(_message.Message):
+    __slots__ = ("ids",)
+    IDS_FIELD_NUMBER: _ClassVar[int]
+    ids: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, ids: _Optional[_Iterable[str]] = ...) -> None: ...
+
+class SceneOptions(_message.Message):
+    __slots__ = ("groups", "obstacles", "destinations", "horizon_steps", "modules", "frame_id")
+    GROUPS_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLES_FIELD_NUMBER: _ClassVar[int]
+    DESTINATIONS_FIELD_NUMBER: _ClassVar[int]
+    HORIZON_STEPS_FIELD_NUMBER: _ClassVar[int]
+    MODULES_FIELD_NUMBER: _ClassVar[int]
+    FRAME_ID_FIELD_NUMBER: _ClassVar[int]
+    groups: _containers.RepeatedCompositeFieldContainer[Group]
+    obstacles: Obstacles
+    destinations: _containers.RepeatedCompositeFieldContainer[Point]
+    horizon_steps: int
+    modules: _containers.RepeatedScalarFieldContainer[str]
+    frame_id: str
+    def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ...) -> None: ...
+
+class SnapshotAgent(_message.Message):
+    __slots__ = ("id", "position")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    position: Point
+    def __init__(self, id: _Optional[str] = ..., position: _Optional[_Union[Point, _Mapping]] = ...) -> None: ...
+
+class Snapshot(_message.Message):
+    __slots__ = ("session_id", "timestamp", "agents", "options")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    OPTIONS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    timestamp: float
+    agents: _containers.RepeatedCompositeFieldContainer[SnapshotAgent]
+    options: SceneOptions
+    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., agents: _Optional[_Iterable[_Union[SnapshotAgent, _Mapping]]] = ..., options: _Optional[_Union[SceneOptions, _Mapping]] = ...) -> None: ...
+
+class Observation(_message.Message):
+    __slots__ = ("t", "x", "y")
+    T_FIELD_NUMBER: _ClassVar[int]
+    X_FIELD_NUMBER: _ClassVar[int]
+    Y_FIELD_NUMBER: _ClassVar[int]
+    t: float
+    x: float
+    y: float
+    def __init__(self, t: _Optional[float] = ..., x: _Optional[float] = ..., y: _Optional[float] = ...) -> None: ...
+
+class HistoryAgent(_message.Message):
+    __slots__ = ("id", "history")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    HISTORY_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    history: _containers.RepeatedCompositeFieldContainer[Observation]
+    def __init__(self, id: _Optional[str] = ..., history: _Optional[_Iterable[_Union[Observation, _Mapping]]] = ...) -> None: ...
+
+class PredictRequest(_message.Message):
+    __slots__ = ("timestamp", "agents", "options")
+    TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    OPTIONS_FIELD_NUMBER: _ClassVar[int]
+    timestamp: float
+    agents: _containers.RepeatedCompositeFieldContainer[HistoryAgent]
+    options: SceneOptions
+    def __init__(self, timestamp: _Optional[float] = ..., agents: _Optional[_Iterable[_Union[HistoryAgent, _Mapping]]] = ..., options: _Optional[_Union[SceneOptions, _Mapping]] = ...) -> None: ...
+
+class Future(_message.Message):
+    __slots__ = ("id", "positions")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    POSITIONS_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    positions: _containers.RepeatedCompositeFieldContainer[Point]
+    def __init__(self, id: _Optional[str] = ..., positions: _Optional[_Iterable[_Union[Point, _Mapping]]] = ...) -> None: ...
+
+class BatchScene(_message.Message):
+    __slots__ = ("scene", "future")
+    SCENE_FIELD_NUMBER: _ClassVar[int]
+    FUTURE_FIELD_NUMBER: _ClassVar[int]
+    scene: PredictRequest
+    future: _containers.RepeatedCompositeFieldContainer[Future]
+    def __init__(self, scene: _Optional[_Union[PredictRequest, _Mapping]] = ..., future: _Optional[_Iterable[_Union[Future, _Mapping]]] = ...) -> None: ...
+
+class BatchRequest(_message.Message):
+    __slots__ = ("scenes",)
+    SCENES_FIELD_NUMBER: _ClassVar[int]
+    scenes: _containers.RepeatedCompositeFieldContainer[BatchScene]
+    def __init__(self, scenes: _Optional[_Iterable[_Union[BatchScene, _Mapping]]] = ...) -> None: ...
+
+class ForceSeries(_message.Message):
+    __slots__ = ("goal", "obstacle", "pedestrian", "group", "total")
+    GOAL_FIELD_NUMBER: _ClassVar[int]
+    OBSTACLE_FIELD_NUMBER: _ClassVar[int]
+    PEDESTRIAN_FIELD_NUMBER: _ClassVar[int]
+    GROUP_FIELD_NUMBER: _ClassVar[int]
+    TOTAL_FIELD_NUMBER: _ClassVar[int]
+    goal: _containers.RepeatedCompositeFieldContainer[Point]
+    obstacle: _containers.RepeatedCompositeFieldContainer[Point]
+    pedestrian: _containers.RepeatedCompositeFieldContainer[Point]
+    group: _containers.RepeatedCompositeFieldContainer[Point]
+    total: _containers.RepeatedCompositeFieldContainer[Point]
+    def __init__(self, goal: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., obstacle: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., pedestrian: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., group: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., total: _Optional[_Iterable[_Union[Point, _Mapping]]] = ...) -> None: ...
+
+class Goal(_message.Message):
+    __slots__ = ("position", "direction", "probability")
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    DIRECTION_FIELD_NUMBER: _ClassVar[int]
+    PROBABILITY_FIELD_NUMBER: _ClassVar[int]
+    position: Point
+    direction: Point
+    probability: float
+    def __init__(self, position: _Optional[_Union[Point, _Mapping]] = ..., direction: _Optional[_Union[Point, _Mapping]] = ..., probability: _Optional[float] = ...) -> None: ...
+
+class AgentPrediction(_message.Message):
+    __slots__ = ("id", "status", "needs", "trajectory", "forces", "goal", "ade_m", "fde_m")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    NEEDS_FIELD_NUMBER: _ClassVar[int]
+    TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
+    FORCES_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FIELD_NUMBER: _ClassVar[int]
+    ADE_M_FIELD_NUMBER: _ClassVar[int]
+    FDE_M_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    status: str
+    needs: str
+    trajectory: _containers.RepeatedCompositeFieldContainer[Point]
+    forces: ForceSeries
+    goal: Goal
+    ade_m: float
+    fde_m: float
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., needs: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., ade_m: _Optional[float] = ..., fde_m: _Optional[float] = ...) -> None: ...
+
+class ModelInfo(_message.Message):
+    __slots__ = ("name", "version", "sha256")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    SHA256_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    version: str
+    sha256: str
+    def __init__(self, name: _Optional[str] = ..., version: _Optional[str] = ..., sha256: _Optional[str] = ...) -> None: ...
+
+class Prediction(_message.Message):
+    __slots__ = ("session_id", "timestamp", "step_s", "frame_id", "model", "agents")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
+    STEP_S_FIELD_NUMBER: _ClassVar[int]
+    FRAME_ID_FIELD_NUMBER: _ClassVar[int]
+    MODEL_FIELD_NUMBER: _ClassVar[int]
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    timestamp: float
+    step_s: float
+    frame_id: str
+    model: ModelInfo
+    agents: _containers.RepeatedCompositeFieldContainer[AgentPrediction]
+    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ...) -> None: ...
+
+class BatchMetrics(_message.Message):
+    __slots__ = ("ade", "fde", "agents")
+    ADE_FIELD_NUMBER: _ClassVar[int]
+    FDE_FIELD_NUMBER: _ClassVar[int]
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    ade: float
+    fde: float
+    agents: int
+    def __init__(self, ade: _Optional[float] = ..., fde: _Optional[float] = ..., agents: _Optional[int] = ...) -> None: ...
+
+class BatchResponse(_message.Message):
+    __slots__ = ("results", "metrics")
+    RESULTS_FIELD_NUMBER: _ClassVar[int]
+    METRICS_FIELD_NUMBER: _ClassVar[int]
+    results: _containers.RepeatedCompositeFieldContainer[Prediction]
+    metrics: BatchMetrics
+    def __init__(self, results: _Optional[_Iterable[_Union[Prediction, _Mapping]]] = ..., metrics: _Optional[_Union[BatchMetrics, _Mapping]] = ...) -> None: ...
+
+class SessionRequest(_message.Message):
+    __slots__ = ("session_id",)
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    def __init__(self, session_id: _Optional[str] = ...) -> None: ...
+
+class TrackState(_message.Message):
+    __slots__ = ("id", "observations", "last_seen", "goal", "hypotheses", "probabilities")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
+    LAST_SEEN_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FIELD_NUMBER: _ClassVar[int]
+    HYPOTHESES_FIELD_NUMBER: _ClassVar[int]
+    PROBABILITIES_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    observations: int
+    last_seen: float
+    goal: Goal
+    hypotheses: _containers.RepeatedCompositeFieldContainer[Point]
+    probabilities: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, id: _Optional[str] = ..., observations: _Optional[int] = ..., last_seen: _Optional[float] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., hypotheses: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., probabilities: _Optional[_Iterable[float]] = ...) -> None: ...
+
+class SessionState(_message.Message):
+    __slots__ = ("session_id", "frame_id", "last_timestamp", "snapshots", "tracks")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    FRAME_ID_FIELD_NUMBER: _ClassVar[int]
+    LAST_TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
+    SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
+    TRACKS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    frame_id: str
+    last_timestamp: float
+    snapshots: int
+    tracks: _containers.RepeatedCompositeFieldContainer[TrackState]
+    def __init__(self, session_id: _Optional[str] = ..., frame_id: _Optional[str] = ..., last_timestamp: _Optional[float] = ..., snapshots: _Optional[int] = ..., tracks: _Optional[_Iterable[_Union[TrackState, _Mapping]]] = ...) -> None: ...
+
+class DeleteSessionResponse(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...

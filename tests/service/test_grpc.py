@@ -1,0 +1,114 @@
+"""gRPC beside REST in one process: the same snapshots give identical predictions over both,
+refusals map to the right status codes with REST's messages, health and reflection answer, and
+the committed generated code is what the proto generates."""
+
+from __future__ import annotations
+
+import filecmp
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import grpc
+import httpx
+import pytest
+from grpc_health.v1 import health_pb2, health_pb2_grpc
+from grpc_reflection.v1alpha import reflection_pb2, reflection_pb2_grpc
+
+from clients.grpc_client import GrpcPredictorClient
+from clients.http_client import SFMGNetClient
+from service.grpc_codegen import OUT, generate
+from tests.service.conftest import free_port, moved
+
+
+@pytest.fixture(scope="module")
+def both() -> Iterator[tuple[str, str]]:
+    port, grpc_port = free_port(), free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--grpc-port",
+         str(grpc_port), "--model", "models/sfmgnet.onnx"],
+        env={**__import__("os").environ, "SFMGNET_MAX_AGENTS": "12"},
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+    deadline = time.monotonic() + 90
+    while not probe.ready():
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.3)
+    yield url, f"127.0.0.1:{grpc_port}"
+    process.terminate()
+    process.wait(timeout=30)
+
+
+def rest_trajectories(body: dict) -> list:
+    return [(a["id"], a["status"], a["trajectory"] or []) for a in body["agents"]]
+
+
+def grpc_trajectories(message) -> list:
+    return [(a.id, a.status, [[p.x, p.y] for p in a.trajectory]) for a in message.agents]
+
+
+def test_rest_and_grpc_give_identical_predictions(both, snapshot_body, predict_body):
+    url, target = both
+    snapshots = [moved(snapshot_body, dt=0.4 * k, dx=0.5 * k) for k in range(4)]
+    rest = [rest_trajectories(httpx.post(f"{url}/v1/sessions/rest-1/snapshots", json=s,
+                                         timeout=30).json()) for s in snapshots]
+    with GrpcPredictorClient(target) as client:
+        streamed = [grpc_trajectories(p) for p in client.stream_session("grpc-1", snapshots)]
+        assert streamed == rest
+        assert client.session("grpc-1").snapshots == 4
+        client.delete_session("grpc-1")
+        with pytest.raises(grpc.RpcError) as missing:
+            client.session("grpc-1")
+        assert missing.value.code() == grpc.StatusCode.NOT_FOUND
+        single = httpx.post(f"{url}/v1/predict", json=predict_body, timeout=30).json()
+        assert grpc_trajectories(client.predict(predict_body)) == rest_trajectories(single)
+        scene = dict(predict_body, future={single["agents"][0]["id"]: [
+            [x + 1.0, y] for x, y in single["agents"][0]["trajectory"]]})
+        batch = client.batch([scene])
+        assert batch.metrics.agents == 1 and abs(batch.metrics.ade - 1.0) < 1e-9
+
+
+def test_refusals_keep_the_rest_message_and_map_to_status_codes(both, snapshot_body,
+                                                                 predict_body):
+    url, target = both
+    with GrpcPredictorClient(target) as client:
+        bad = dict(predict_body, agents=[])
+        rest = httpx.post(f"{url}/v1/predict", json=bad, timeout=30).json()
+        with pytest.raises(grpc.RpcError) as empty:
+            client.predict(bad)
+        assert empty.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+        assert empty.value.details() == rest["detail"]
+        with pytest.raises(grpc.RpcError) as stale:
+            list(client.stream_session("grpc-2", [moved(snapshot_body, dt=0.4),
+                                                  snapshot_body]))
+        assert stale.value.code() == grpc.StatusCode.FAILED_PRECONDITION
+        assert "not after the session's last" in stale.value.details()
+        crowd = dict(predict_body, groups=[], agents=[dict(predict_body["agents"][0], id=str(i))
+                                           for i in range(13)])
+        with pytest.raises(grpc.RpcError) as too_many:
+            client.predict(crowd)
+        assert too_many.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+        assert "the limit is 12" in too_many.value.details()
+
+
+def test_health_and_reflection(both):
+    _, target = both
+    with grpc.insecure_channel(target) as channel:
+        health = health_pb2_grpc.HealthStub(channel)
+        answer = health.Check(health_pb2.HealthCheckRequest(service="sfmgnet.v1.Predictor"))
+        assert answer.status == health_pb2.HealthCheckResponse.SERVING
+        stub = reflection_pb2_grpc.ServerReflectionStub(channel)
+        responses = stub.ServerReflectionInfo(iter([reflection_pb2.ServerReflectionRequest(
+            list_services="")]))
+        names = {s.name for r in responses for s in r.list_services_response.service}
+        assert {"sfmgnet.v1.Predictor", "grpc.health.v1.Health"} <= names
+
+
+def test_generated_code_is_fresh(tmp_path):
+    fresh = generate(tmp_path)
+    for path in fresh:
+        committed = OUT / path.relative_to(tmp_path)
+        assert filecmp.cmp(path, committed, shallow=False), (
+            f"{committed} is stale: run `python -m service.grpc_codegen`")
