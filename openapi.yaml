@@ -504,7 +504,11 @@ components:
           - items:
               prefixItems:
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               type: array
               maxItems: 2
               minItems: 2
@@ -517,7 +521,11 @@ components:
               items:
                 prefixItems:
                 - type: number
+                  maximum: 1000000.0
+                  minimum: -1000000.0
                 - type: number
+                  maximum: 1000000.0
+                  minimum: -1000000.0
                 type: array
                 maxItems: 2
                 minItems: 2
@@ -613,7 +621,11 @@ components:
           items:
             prefixItems:
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             type: array
             maxItems: 2
             minItems: 2
@@ -660,7 +672,11 @@ components:
               items:
                 prefixItems:
                 - type: number
+                  maximum: 1000000.0
+                  minimum: -1000000.0
                 - type: number
+                  maximum: 1000000.0
+                  minimum: -1000000.0
                 type: array
                 maxItems: 2
                 minItems: 2
@@ -679,7 +695,11 @@ components:
         center:
           prefixItems:
           - type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
           - type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
           type: array
           maxItems: 2
           minItems: 2
@@ -743,7 +763,11 @@ components:
             prefixItems:
             - type: number
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             type: array
             maxItems: 3
             minItems: 3
@@ -781,13 +805,21 @@ components:
             prefixItems:
             - prefixItems:
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               type: array
               maxItems: 2
               minItems: 2
             - prefixItems:
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
               type: array
               maxItems: 2
               minItems: 2
@@ -825,7 +857,11 @@ components:
           items:
             prefixItems:
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             type: array
             maxItems: 2
             minItems: 2
@@ -944,7 +980,11 @@ components:
         position:
           prefixItems:
           - type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
           - type: number
+            maximum: 1000000.0
+            minimum: -1000000.0
           type: array
           maxItems: 2
           minItems: 2
@@ -975,7 +1015,11 @@ components:
           items:
             prefixItems:
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             type: array
             maxItems: 2
             minItems: 2
@@ -1039,7 +1083,11 @@ components:
           items:
             prefixItems:
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
             type: array
             maxItems: 2
             minItems: 2

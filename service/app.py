@@ -44,6 +44,7 @@ from service.problems import (
 )
 from service.redis_store import RedisSessionStore, StoreUnavailableError
 from service.schemas import (
+    MAX_SPEED_MPS,
     BatchMetrics,
     BatchRequest,
     BatchResponse,
@@ -284,6 +285,14 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                           [{"field": "destinations", "reason": "differ from the session's"}])
         ids = [a.id for a in body.agents]
         positions = np.array([a.position for a in body.agents], dtype=np.float64)
+        for i, agent_id in enumerate(ids):
+            if agent_id in session.histories:
+                t0, x0, y0 = session.histories[agent_id][-1]
+                speed = float(np.hypot(positions[i, 0] - x0, positions[i, 1] - y0)) / (
+                    body.timestamp - t0)
+                if speed > MAX_SPEED_MPS:
+                    raise invalid(f"agents[{i}].position", f"{speed:.3g} m/s since agent "
+                                  f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
         try:
             session.observe(body.timestamp, ids, positions)
         except ValueError as error:

@@ -79,6 +79,9 @@ def build_scene(tracks: Sequence[Track], now_s: float, groups: Sequence[Sequence
 def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
     if estimate is None or not estimate.ready[row]:
         return None
+    values = (estimate.goal_most_likely[row], estimate.direction[row], estimate.probability[row])
+    if not all(np.isfinite(v).all() for v in values):
+        return None  # the IMM lost the track numerically: no goal to report
     return GoalOut(position=tuple(estimate.goal_most_likely[row].tolist()),
                    direction=tuple(estimate.direction[row].tolist()),
                    probability=float(estimate.probability[row]))

@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 
-Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+#: A coordinate [m]: finite, within a 1000 km square (farther is a unit or frame mistake).
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+#: A time [s]: finite (epoch seconds are fine).
+Timestamp = Annotated[float, Field(allow_inf_nan=False)]
 #: A point in the client's ground-plane frame [m].
 Point = tuple[Coordinate, Coordinate]
+#: Faster than this between two observations of one track is not a walking person [m/s].
+MAX_SPEED_MPS = 15.0
 AgentId = Annotated[str, Field(min_length=1, max_length=64)]
 ModuleName = Literal["goal", "obstacle", "pedestrian", "group"]
 ALL_MODULES: tuple[ModuleName, ...] = ("goal", "obstacle", "pedestrian", "group")
@@ -73,7 +79,7 @@ class SnapshotAgent(Strict):
 
 
 class SnapshotRequest(SceneFields):
-    timestamp: Coordinate = Field(description="[s], increasing within a session")
+    timestamp: Timestamp = Field(description="[s], increasing within a session")
     agents: list[SnapshotAgent] = Field(min_length=1)
 
     @model_validator(mode="after")
@@ -84,19 +90,23 @@ class SnapshotRequest(SceneFields):
 
 class HistoryAgent(Strict):
     id: AgentId
-    history: list[tuple[Coordinate, Coordinate, Coordinate]] = Field(
+    history: list[tuple[Timestamp, Coordinate, Coordinate]] = Field(
         min_length=1, description="[[t, x, y], ...], t [s] increasing, positions [m]")
 
     @model_validator(mode="after")
     def _increasing(self) -> HistoryAgent:
-        times = [row[0] for row in self.history]
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            raise ValueError(f"history of {self.id!r}: times must increase")
+        for (t0, x0, y0), (t1, x1, y1) in itertools.pairwise(self.history):
+            if t1 <= t0:
+                raise ValueError(f"history of {self.id!r}: times must increase")
+            speed = math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
+            if speed > MAX_SPEED_MPS:
+                raise ValueError(f"history of {self.id!r}: {speed:.3g} m/s between t = {t0} and "
+                                 f"t = {t1}, more than {MAX_SPEED_MPS} m/s")
         return self
 
 
 class PredictRequest(SceneFields):
-    timestamp: Coordinate | None = Field(
+    timestamp: Timestamp | None = Field(
         default=None, description="[s]; default the latest history time")
     agents: list[HistoryAgent] = Field(min_length=1)
 
@@ -126,8 +136,8 @@ class ModelInfo(BaseModel):
 
 
 class GoalOut(BaseModel):
-    position: Point
-    direction: Point
+    position: tuple[float, float]
+    direction: tuple[float, float]
     probability: float
 
 

@@ -5,6 +5,7 @@ import json
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -75,17 +76,19 @@ def free_port() -> int:
 @pytest.fixture(scope="session")
 def server() -> Iterator[str]:
     port = free_port()
+    # The log goes to a file: a pipe nobody reads fills up and blocks the server's logging.
+    log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
     process = subprocess.Popen(
         [sys.executable, "-m", "sfmgnet.cli", "serve", "--host", "127.0.0.1", "--port",
-         str(port), "--model", "models/sfmgnet.onnx"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+         str(port), "--model", "models/sfmgnet.onnx"], stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
     deadline = time.monotonic() + 90
     while not probe.ready():
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise RuntimeError(f"server did not start: {process.stdout.read().decode()}")
+            log.seek(0)
+            raise RuntimeError(f"server did not start: {log.read().decode()}")
         time.sleep(0.3)
     probe.close()
     yield url
@@ -93,4 +96,8 @@ def server() -> Iterator[str]:
     # SIGTERM: uvicorn finishes in-flight requests, runs the shutdown, then re-raises the
     # signal so the exit status says how it ended.
     assert process.wait(timeout=30) in (0, -15)
-    assert "Application shutdown complete" in process.stdout.read().decode()
+    log.seek(0)
+    output = log.read().decode()
+    assert "Application shutdown complete" in output
+    # No request may have reached the last-resort 500 handler during the whole session.
+    assert "unhandled error" not in output, output[output.find("unhandled error"):][:3000]

@@ -34,6 +34,18 @@ def test_predict_the_swagger_example_as_is(client, predict_body):
         assert 0 <= agent["goal"]["probability"] <= 1
 
 
+def test_impossible_histories_are_refused(client, predict_body):
+    jump = copy.deepcopy(predict_body)
+    jump["agents"][0]["history"][-1][2] += 50.0  # 50 m in one 0.4 s step
+    problem = client.post("/v1/predict", json=jump).json()
+    assert problem["status"] == 422 and "m/s between t" in problem["detail"]
+    far = copy.deepcopy(predict_body)
+    far["agents"][0]["history"][-1][1] = 3e7  # beyond the 1000 km square
+    problem = client.post("/v1/predict", json=far).json()
+    assert problem["status"] == 422
+    assert problem["errors"][0]["field"] == "agents[0].history[7][1]"
+
+
 def test_horizon_and_modules_are_honoured(client, predict_body):
     predict_body.update(horizon_steps=5, modules=["goal"])
     agents = client.post("/v1/predict", json=predict_body).json()["agents"]
@@ -124,6 +136,10 @@ def test_a_refused_snapshot_leaves_the_session_exactly_as_it_was(client, snapsho
     broken = moved(snapshot_body, dt=0.8)
     broken["groups"] = [["ghost"]]
     assert client.post("/v1/sessions/s/snapshots", json=broken).status_code == 422
+    teleport = moved(snapshot_body, dt=0.8, dx=100.0)  # 100 m in 0.4 s: not a pedestrian
+    refused = client.post("/v1/sessions/s/snapshots", json=teleport)
+    assert refused.status_code == 422
+    assert refused.json()["errors"][0]["field"] == "agents[0].position"
     assert client.get("/v1/sessions/s").json() == before
     # And it goes on from where it was.
     assert client.post("/v1/sessions/s/snapshots",

@@ -6,7 +6,7 @@ from __future__ import annotations
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 
-EXAMPLES_PER_OPERATION = 25
+EXAMPLES_PER_OPERATION = int(__import__("os").environ.get("SFMGNET_FUZZ_EXAMPLES", "25"))
 
 
 def test_no_request_gets_a_server_error(server):

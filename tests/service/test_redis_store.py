@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 
@@ -42,17 +43,19 @@ def start_redis(port: int) -> subprocess.Popen:
 
 def start_service(store_url: str) -> tuple[subprocess.Popen, str]:
     port = free_port()
+    log = tempfile.TemporaryFile()  # noqa: SIM115 - not a pipe: an unread one blocks the server
     process = subprocess.Popen(
         [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port),
          "--model", "models/sfmgnet.onnx", "--session-store", store_url],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
     deadline = time.monotonic() + 90
     while not probe.ready():
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise RuntimeError(process.stdout.read().decode())
+            log.seek(0)
+            raise RuntimeError(log.read().decode())
         time.sleep(0.3)
     return process, url
 

@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -97,9 +98,10 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
 def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones(
         predict_body):
     port = free_port()
+    log = tempfile.TemporaryFile()  # noqa: SIM115 - not a pipe: an unread one blocks the server
     process = subprocess.Popen(
         [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--model",
-         "models/sfmgnet.onnx"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+         "models/sfmgnet.onnx"], stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
     deadline = time.monotonic() + 90
@@ -120,4 +122,5 @@ def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones
     process.wait(timeout=30)
     with pytest.raises(httpx.ConnectError):
         httpx.post(f"{url}/v1/predict", json=predict_body, timeout=5)
-    assert "Application shutdown complete" in process.stdout.read().decode()
+    log.seek(0)
+    assert "Application shutdown complete" in log.read().decode()
