@@ -2,13 +2,16 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import socket
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 import pytest
 from fastapi.testclient import TestClient
@@ -73,31 +76,49 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="session")
-def server() -> Iterator[str]:
+@dataclass
+class RunningServer:
+    """An ``sfmgnet serve`` process on a free loopback port, its log in a file (a pipe nobody
+    reads fills up and blocks the server's logging)."""
+
+    process: subprocess.Popen
+    url: str
+    log: IO[bytes]
+
+    def output(self) -> str:
+        self.log.seek(0)
+        return self.log.read().decode()
+
+
+def start_server(*serve_args: str, env: dict[str, str] | None = None) -> RunningServer:
+    """Start ``sfmgnet serve`` with ``serve_args`` and wait until it is ready (90 s at most)."""
     port = free_port()
-    # The log goes to a file: a pipe nobody reads fills up and blocks the server's logging.
     log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
     process = subprocess.Popen(
         [sys.executable, "-m", "sfmgnet.cli", "serve", "--host", "127.0.0.1", "--port",
-         str(port), "--model", "models/sfmgnet.onnx"], stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
+         str(port), *serve_args], env={**os.environ, **(env or {})}, stdout=log,
+        stderr=subprocess.STDOUT)
+    running = RunningServer(process, f"http://127.0.0.1:{port}", log)
+    probe = SFMGNetClient(running.url, retries=0, timeout_s=2.0)
     deadline = time.monotonic() + 90
     while not probe.ready():
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            log.seek(0)
-            raise RuntimeError(f"server did not start: {log.read().decode()}")
+            raise RuntimeError(f"server did not start: {running.output()}")
         time.sleep(0.3)
     probe.close()
-    yield url
-    process.terminate()
+    return running
+
+
+@pytest.fixture(scope="session")
+def server() -> Iterator[str]:
+    running = start_server()
+    yield running.url
+    running.process.terminate()
     # SIGTERM: uvicorn finishes in-flight requests, runs the shutdown, then re-raises the
     # signal so the exit status says how it ended.
-    assert process.wait(timeout=30) in (0, -15)
-    log.seek(0)
-    output = log.read().decode()
+    assert running.process.wait(timeout=30) in (0, -15)
+    output = running.output()
     assert "Application shutdown complete" in output
     # No request may have reached the last-resort 500 handler during the whole session.
     assert "unhandled error" not in output, output[output.find("unhandled error"):][:3000]

@@ -5,9 +5,6 @@ the committed generated code is what the proto generates."""
 from __future__ import annotations
 
 import filecmp
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 
 import grpc
@@ -17,25 +14,15 @@ from grpc_health.v1 import health_pb2, health_pb2_grpc
 from grpc_reflection.v1alpha import reflection_pb2, reflection_pb2_grpc
 
 from clients.grpc_client import GrpcPredictorClient
-from clients.http_client import SFMGNetClient
 from service.grpc_codegen import OUT, generate
-from tests.service.conftest import free_port, moved
+from tests.service.conftest import free_port, moved, start_server
 
 
 @pytest.fixture(scope="module")
 def both() -> Iterator[tuple[str, str]]:
-    port, grpc_port = free_port(), free_port()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--grpc-port",
-         str(grpc_port), "--model", "models/sfmgnet.onnx"],
-        env={**__import__("os").environ, "SFMGNET_MAX_AGENTS": "12"},
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
-    deadline = time.monotonic() + 90
-    while not probe.ready():
-        assert process.poll() is None and time.monotonic() < deadline
-        time.sleep(0.3)
+    grpc_port = free_port()
+    running = start_server("--grpc-port", str(grpc_port), env={"SFMGNET_MAX_AGENTS": "12"})
+    process, url = running.process, running.url
     yield url, f"127.0.0.1:{grpc_port}"
     process.terminate()
     process.wait(timeout=30)

@@ -11,16 +11,13 @@ import asyncio
 import os
 import shutil
 import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Iterator
 
 import httpx
 import pytest
 
-from clients.http_client import SFMGNetClient
-from tests.service.conftest import free_port, moved
+from tests.service.conftest import free_port, moved, start_server
 
 REDIS = shutil.which("redis-server")
 
@@ -42,22 +39,8 @@ def start_redis(port: int) -> subprocess.Popen:
 
 
 def start_service(store_url: str) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    log = tempfile.TemporaryFile()  # noqa: SIM115 - not a pipe: an unread one blocks the server
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port),
-         "--model", "models/sfmgnet.onnx", "--session-store", store_url],
-        stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
-    deadline = time.monotonic() + 90
-    while not probe.ready():
-        if process.poll() is not None or time.monotonic() > deadline:
-            process.kill()
-            log.seek(0)
-            raise RuntimeError(log.read().decode())
-        time.sleep(0.3)
-    return process, url
+    running = start_server("--session-store", store_url)
+    return running.process, running.url
 
 
 def require_redis() -> None:
@@ -165,17 +148,9 @@ def test_several_workers_need_the_shared_store(redis_url, capsys, snapshot_body)
 
     assert main(["serve", "--workers", "2"]) == 1
     assert "use --session-store redis://" in capsys.readouterr().err
-    port = free_port()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--workers", "2",
-         "--session-store", redis_url], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
+    running = start_server("--workers", "2", "--session-store", redis_url)
+    process, url = running.process, running.url
     try:
-        probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
-        deadline = time.monotonic() + 90
-        while not probe.ready():
-            assert process.poll() is None and time.monotonic() < deadline
-            time.sleep(0.3)
         for k, snapshot in enumerate(sequence(snapshot_body, 4)):
             response = httpx.post(f"{url}/v1/sessions/w/snapshots", json=snapshot, timeout=30)
             assert response.status_code == 200, response.text

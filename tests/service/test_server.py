@@ -7,9 +7,6 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -19,7 +16,7 @@ import pytest
 
 from clients.http_client import AsyncSFMGNetClient, SFMGNetAPIError, SFMGNetClient
 from clients.replay import recording_frames, replay
-from tests.service.conftest import free_port, moved
+from tests.service.conftest import free_port, moved, start_server
 
 DATA_ROOT = Path(os.environ.get("SFMGNET_DATA", "../shared/datasets/opentraj"))
 
@@ -97,17 +94,8 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
 
 def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones(
         predict_body):
-    port = free_port()
-    log = tempfile.TemporaryFile()  # noqa: SIM115 - not a pipe: an unread one blocks the server
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), "--model",
-         "models/sfmgnet.onnx"], stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    probe = SFMGNetClient(url, retries=0, timeout_s=2.0)
-    deadline = time.monotonic() + 90
-    while not probe.ready():
-        assert process.poll() is None and time.monotonic() < deadline
-        time.sleep(0.3)
+    running = start_server()
+    process, url = running.process, running.url
 
     async def burst() -> list[int]:
         async with httpx.AsyncClient(base_url=url, timeout=60) as http:
@@ -122,5 +110,4 @@ def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones
     process.wait(timeout=30)
     with pytest.raises(httpx.ConnectError):
         httpx.post(f"{url}/v1/predict", json=predict_body, timeout=5)
-    log.seek(0)
-    assert "Application shutdown complete" in log.read().decode()
+    assert "Application shutdown complete" in running.output()
