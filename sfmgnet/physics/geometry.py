@@ -8,7 +8,6 @@ numpy, no Python branching on tensor values; a missing thing is a mask, never a 
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import torch
@@ -352,20 +351,17 @@ def rotation_into_view(
     # The cosine is clamped into [−1, 1]: rounding can push a dot of unit vectors just past it,
     # where acos is NaN.
     cos_angle = (heading * target_direction).sum(-1).clamp(-1.0, 1.0)
-    # ONNX Runtime has no double Acos kernel: acos runs in float32, then one Newton step on
-    # cos θ = c in the input's dtype brings it back to that precision (the float32 kernels of
-    # torch and ONNX Runtime may differ by an ulp; after the step both agree to ~1e-12 rad).
-    # Within 0.1 rad of 0 or π, where float32 loses digits and the step is ill-conditioned,
-    # the series acos(1 − t) = √(2t) (1 + t/12 + 3t²/160 + 5t³/896 + 35t⁴/18432 + O(t⁵)) is
-    # good to ~1e-12 rad instead.
+    # ONNX Runtime has no double Acos kernel: acos runs in float32 (θ₀), then one correction in
+    # the input's dtype from the sine as well as the cosine, θ = θ₀ + sin(θ − θ₀) with
+    # sin(θ − θ₀) = |h × t| cos θ₀ − (h · t) sin θ₀. It is well conditioned everywhere, at 0
+    # and π too, where acos of a float32 cosine is off by up to 3.5e-4 rad; what remains is
+    # (θ − θ₀)³/6 < 1e-11 rad, so torch and ONNX Runtime agree although their float32 acos
+    # kernels may differ by an ulp.
     angle = torch.acos(cos_angle.to(torch.float32)).to(cos_angle.dtype)
     if cos_angle.dtype == torch.float64:
-        sin = torch.sin(angle)
-        usable = sin.abs() > 0.1
-        step = (torch.cos(angle) - cos_angle) / torch.where(usable, sin, 1.0)
-        t = (1.0 - cos_angle.abs()).clamp_min(0.0)
-        near_end = torch.sqrt(2.0 * t) * (
-            1.0 + t * (1.0 / 12.0 + t * (3.0 / 160.0 + t * (5.0 / 896.0 + t * 35.0 / 18432.0))))
-        series = torch.where(cos_angle > 0, near_end, math.pi - near_end)
-        angle = torch.where(usable, angle + step, series)
+        # h × t = h · (t_y, −t_x), the quarter turn as one constant matmul.
+        quarter_turn = torch.tensor([[0.0, -1.0], [1.0, 0.0]], dtype=cos_angle.dtype,
+                                    device=cos_angle.device)
+        sin_angle = (heading * torch.matmul(target_direction, quarter_turn)).sum(-1).abs()
+        angle = angle + (sin_angle * torch.cos(angle) - cos_angle * torch.sin(angle))
     return torch.relu(angle - fov_half_angle_rad)
