@@ -16,7 +16,7 @@ RUN useradd --create-home --uid 10001 sfmgnet
 COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir "$(ls /wheels/sfmgnet-*.whl)[serve]" && rm -rf /wheels
 WORKDIR /app
-COPY models/sfmgnet.onnx models/sfmgnet.json ./models/
+COPY models/sfmgnet.onnx models/sfmgnet.json models/sfmgnet-fast.onnx models/sfmgnet-fast.json ./models/
 USER sfmgnet
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=3s --start-period=20s --retries=3 \

@@ -39,6 +39,7 @@ bench-engine: $(STAMP)
 # Re-export the shipped weights (parity checked against torch; needs the data for eth).
 export: $(STAMP)
 	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet.onnx
+	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet-fast.onnx --evaluate-every 4
 
 openapi: $(STAMP)
 	$(BIN)/sfmgnet openapi --out openapi.yaml

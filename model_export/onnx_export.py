@@ -41,19 +41,26 @@ OPSET = 17
 
 class RolloutGraph(nn.Module):
     """The exported function: (window, agent_mask, goal, group_id, segments, segment_mask,
-    circles, circle_mask, module_mask) → (positions, velocities, forces)."""
+    circles, circle_mask, module_mask) → (positions, velocities, forces).
 
-    def __init__(self, net: SFMGNet, params: SFMGParams | None = None) -> None:
+    ``evaluate_every``: internal 0.1 s steps per network evaluation (see
+    :func:`sfmgnet.nn.rollout.network_rollout`); a graph's card records it.
+    """
+
+    def __init__(self, net: SFMGNet, params: SFMGParams | None = None,
+                 evaluate_every: int = 1) -> None:
         super().__init__()
         self.net = net.eval()
         self.params = params or SFMGParams()
+        self.evaluate_every = evaluate_every
 
     def forward(self, window: Tensor, agent_mask: Tensor, goal: Tensor, group_id: Tensor,
                 segments: Tensor, segment_mask: Tensor, circles: Tensor, circle_mask: Tensor,
                 module_mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         result = network_rollout(self.net, window, agent_mask, goal, group_id,
                                  Obstacles(segments, segment_mask, circles, circle_mask),
-                                 module_mask, self.params)
+                                 module_mask, self.params,
+                                 evaluate_every=self.evaluate_every)
         return result.positions, result.velocities, result.forces
 
 
@@ -91,6 +98,14 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
     }
 
 
+def graph_for_card(card: dict[str, Any]) -> RolloutGraph:
+    """The torch reference of an exported graph, from its model card (weights and rate)."""
+    from sfmgnet.evaluate.network_predictor import load_network
+
+    return RolloutGraph(load_network(Path(card["weights"])),
+                        evaluate_every=int(card.get("evaluate_every", 1)))
+
+
 def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The torch model's outputs on graph-format inputs (the parity reference)."""
@@ -99,17 +114,20 @@ def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]
     return tuple(o.numpy() for o in outputs)  # type: ignore[return-value]
 
 
-def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None) -> dict[str, Any]:
+def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None,
+                   evaluate_every: int = 1) -> dict[str, Any]:
     """Export the weights at ``weights`` to ``out`` with the graph metadata; returns it.
 
     Args:
         card: the training card (``sfmgnet.train.json``) whose data hash and metrics go into the
             metadata, if known.
+        evaluate_every: internal steps per network evaluation (1 = every 0.1 s, as trained;
+            4 = once per 0.4 s output step).
     """
     from sfmgnet.evaluate.network_predictor import load_network
 
     net = load_network(weights)
-    graph = RolloutGraph(net)
+    graph = RolloutGraph(net, evaluate_every=evaluate_every)
     example = example_inputs(2, 5, 3, 1)
     out.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
@@ -129,12 +147,15 @@ def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None)
         "output_step_s": str(OUTPUT_STEP_S),
         "horizon_steps": str(HORIZON_STEPS),
         "window_steps": str(WINDOW_STEPS),
+        "evaluate_every": str(evaluate_every),
+        "network_update_s": str(round(evaluate_every * SIM_STEP_S, 6)),
         "input_contract": json.dumps(contract_description()),
     }
     onnx.helper.set_model_props(model, metadata)
     model.producer_name = "sfmgnet"
     model.doc_string = ("SFMGNet rollout: features, modules, recombination and 48 steps of "
-                        "0.1 s integration in one graph.")
+                        f"0.1 s integration in one graph, the network evaluated every "
+                        f"{metadata['network_update_s']} s.")
     onnx.save(model, str(out))
     metadata["nodes"] = len(model.graph.node)
     return metadata

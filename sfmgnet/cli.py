@@ -389,7 +389,7 @@ def cmd_export(args: argparse.Namespace) -> None:
     training_card = (json.loads(training_card_path.read_text())
                      if training_card_path.is_file() else {})
     try:
-        metadata = export_rollout(args.model, args.out, training_card)
+        metadata = export_rollout(args.model, args.out, training_card, args.evaluate_every)
     except ValueError as error:
         raise CommandError(str(error)) from error
     from sfmgnet.engine_contract import contract_description
@@ -404,6 +404,8 @@ def cmd_export(args: argparse.Namespace) -> None:
         "training_data_sha256": metadata["training_data_sha256"],
         "opset": OPSET,
         "nodes": metadata["nodes"],
+        "evaluate_every": args.evaluate_every,
+        "network_update_s": float(metadata["network_update_s"]),
         "contract": contract_description(),
         "training": {name: {k: v for k, v in row.items() if k.endswith("mse")}
                      for name, row in training_card.get("stages", {}).items()},
@@ -413,7 +415,7 @@ def cmd_export(args: argparse.Namespace) -> None:
     card_path = card_path_for(args.out)
     card_path.write_text(json.dumps(card, indent=2) + "\n")
     engine = Engine(args.out, warm_up=False)
-    graph = RolloutGraph(load_network(args.model))
+    graph = RolloutGraph(load_network(args.model), evaluate_every=args.evaluate_every)
     parity = {"random": compare(graph, engine, random_batches(args.parity_scenes, args.seed))}
     logger.info("parity on %d random scenes: %s", args.parity_scenes, parity["random"])
     if args.parity_scene != "none":
@@ -685,6 +687,10 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--tolerance", type=_positive_float, default=1e-4,
                         help="largest allowed |ORT - torch| [m and m/s²]")
     export.add_argument("--seed", type=int, default=0)
+    export.add_argument("--evaluate-every", type=int, choices=(1, 2, 4), default=1,
+                        help="internal 0.1 s steps per network evaluation: 1 as trained; 4 "
+                             "once per 0.4 s output step with the accelerations held, about "
+                             "4x faster and a little less accurate (docs/benchmarks.md)")
     export.set_defaults(handler=cmd_export)
 
     serve = commands.add_parser(

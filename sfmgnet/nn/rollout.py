@@ -1,6 +1,11 @@
 """SFMGNet's rollout: all agents of each scene jointly, the network's total acceleration
 integrated at 0.1 s with the simulator's integrator and speed clamp, 48 internal steps
-sampled every 4th (12 positions at 0.4 s) with the five accelerations of each output step."""
+sampled every 4th (12 positions at 0.4 s) with the five accelerations of each output step.
+
+The network is evaluated at every internal step by default (the rate it was trained at). With
+``evaluate_every = k`` it is evaluated every k-th step and its accelerations are held in
+between (the window still slides every 0.1 s): k = 4 evaluates it once per 0.4 s output step,
+a quarter of the work, at a measured cost in accuracy (docs/benchmarks.md)."""
 
 from __future__ import annotations
 
@@ -22,23 +27,28 @@ STEPS_PER_OUTPUT = round(ANNOTATION_STEP_S / SIM_STEP_S)
 class WindowedNetworkAcceleration:
     """The acceleration model :func:`~sfmgnet.physics.rollout.rollout` calls once per
     internal step: it slides the agents' position window forward with each new state and
-    evaluates the network on it."""
+    evaluates the network on it every ``evaluate_every``-th call, returning the last
+    evaluation's accelerations in between."""
 
     def __init__(self, net: SFMGNet, window: Tensor, agent_mask: Tensor, goal: Tensor,
                  group_id: Tensor, obstacles: Obstacles, module_mask: Tensor,
-                 params: SFMGParams, dt_s: float) -> None:
+                 params: SFMGParams, dt_s: float, evaluate_every: int = 1) -> None:
         self.net, self.window, self.goal, self.module_mask = net, window, goal, module_mask
         self.statics = scene_statics(agent_mask, group_id, obstacles, window.dtype)
         self.params, self.dt_s = params, dt_s
-        self._started = False
+        self.evaluate_every = evaluate_every
+        self._calls = 0
+        self._held: Tensor | None = None
 
     def __call__(self, state: State) -> Tensor:
-        if self._started:  # the first call sees the window's own last position
+        if self._calls:  # the first call sees the window's own last position
             self.window = torch.cat([self.window[:, :, 1:], state.pos.unsqueeze(2)], dim=2)
-        self._started = True
-        features = scene_features(self.window, self.goal, self.statics,
-                                  self.params.fov_half_angle_rad, self.dt_s)
-        return self.net(features, self.module_mask)
+        if self._held is None or self._calls % self.evaluate_every == 0:  # Python ints only
+            features = scene_features(self.window, self.goal, self.statics,
+                                      self.params.fov_half_angle_rad, self.dt_s)
+            self._held = self.net(features, self.module_mask)
+        self._calls += 1
+        return self._held
 
 
 def network_rollout(
@@ -54,6 +64,7 @@ def network_rollout(
     output_every: int = STEPS_PER_OUTPUT,
     dt_s: float = SIM_STEP_S,
     integrator: Integrator | None = None,
+    evaluate_every: int = 1,
 ) -> Rollout:
     """Predict every agent of every scene.
 
@@ -65,17 +76,22 @@ def network_rollout(
         window: (S, A, n, 2) observed positions at ``dt_s`` [m]; agent_mask: (S, A) bool.
         goal: (S, A, 2) goal points [m] (e.g. the IMM's); group_id: (S, A), −1 for none.
         module_mask: (4,) 1/0 per module (goal, obstacle, pedestrian, group).
+        evaluate_every: internal steps per network evaluation, a divisor of ``output_every``
+            (1: every 0.1 s; 4: once per output step, the accelerations held in between).
 
     Returns:
         positions (S, A, 12, 2) [m], velocities (S, A, 12, 2) [m/s], forces (S, A, 12, 5, 2)
         [m/s²] (goal, obstacle, pedestrian, group, total at the start of each 0.4 s).
     """
     params = params or SFMGParams()
+    if evaluate_every < 1 or output_every % evaluate_every:
+        raise ValueError(f"evaluate_every must be a positive divisor of output_every "
+                         f"({output_every}), got {evaluate_every}")
     velocity = (window[:, :, -1] - window[:, :, -2]) / dt_s
     mean_speed = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1], dim=-1).mean(
         dim=-1) / dt_s
     model = WindowedNetworkAcceleration(net, window, agent_mask, goal, group_id, obstacles,
-                                        module_mask, params, dt_s)
+                                        module_mask, params, dt_s, evaluate_every)
     return rollout(State(window[:, :, -1], velocity), model,
                    max_speed=params.max_speed_factor * mean_speed, agent_mask=agent_mask,
                    n_outputs=n_outputs, output_every=output_every, dt_s=dt_s,

@@ -21,6 +21,8 @@ from sfmgnet.nn.modules import SFMGNet
 
 SHIPPED_WEIGHTS = Path("models/sfmgnet.pt")
 SHIPPED_ONNX = Path("models/sfmgnet.onnx")
+#: The faster graph: the network evaluated once per 0.4 s output step.
+SHIPPED_FAST_ONNX = Path("models/sfmgnet-fast.onnx")
 
 
 def write_card(onnx_path: Path) -> None:
@@ -114,11 +116,30 @@ def test_importing_the_engine_does_not_import_torch():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_the_shipped_onnx_is_the_shipped_weights():
-    card = json.loads(card_path_for(SHIPPED_ONNX).read_text())
+def test_a_graph_evaluating_the_network_every_fourth_step_matches_torch(exported, tmp_path):
+    weights, _, _ = exported
+    out = tmp_path / "fast.onnx"
+    metadata = export_rollout(weights, out, evaluate_every=4)
+    write_card(out)
+    assert metadata["evaluate_every"] == "4" and metadata["network_update_s"] == "0.4"
+    from sfmgnet.evaluate.network_predictor import load_network
+
+    fast = compare(RolloutGraph(load_network(weights), evaluate_every=4), Engine(out),
+                   random_batches(20, seed=2, scenes_per_batch=5))
+    assert fast["positions_m"] <= 1e-4 and fast["forces_mps2"] <= 1e-4, fast
+    # A quarter of the network evaluations: far fewer nodes than the every-step graph.
+    assert metadata["nodes"] < 0.5 * exported[2]["nodes"]
+
+
+@pytest.mark.parametrize(("shipped", "evaluate_every"),
+                         [(SHIPPED_ONNX, 1), (SHIPPED_FAST_ONNX, 4)])
+def test_the_shipped_onnx_is_the_shipped_weights(shipped: Path, evaluate_every: int):
+    card = json.loads(card_path_for(shipped).read_text())
+    assert card["evaluate_every"] == evaluate_every
+    assert card["network_update_s"] == pytest.approx(0.1 * evaluate_every)
     assert card["weights_sha256"] == file_sha256(SHIPPED_WEIGHTS)
     assert card["parity"]["random"]["scenes"] >= 1000
     assert all(row["positions_m"] <= 1e-4 and row["forces_mps2"] <= 1e-4
                for row in card["parity"].values())
-    engine = Engine(SHIPPED_ONNX)
+    engine = Engine(shipped)
     assert engine.ready and engine.sha256 == card["onnx_sha256"]

@@ -3,6 +3,7 @@ are the physics' own geometry."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import pytest
@@ -132,3 +133,29 @@ def test_rollout_shapes_and_padding(net):
     mean = torch.linalg.vector_norm(window[0, :, 1:] - window[0, :, :-1], dim=-1).mean(-1) / 0.1
     assert torch.all(speed <= 1.3 * mean[:, None] + 1e-9)
     assert math.isfinite(result.positions.abs().max().item())
+
+
+def test_the_network_evaluated_every_fourth_step_holds_its_accelerations(net):
+    window = straight_windows(2, 3)
+    mask = torch.ones(2, 3, dtype=torch.bool)
+    args = (window, mask, window[:, :, -1] + 4.0, torch.full((2, 3), -1), wall_obstacles(2),
+            torch.tensor(ABLATIONS["full"], dtype=DTYPE))
+    calls = []
+
+    def counting(features, module_mask):
+        calls.append(features.delta_p.clone())
+        return SFMGNet.forward(net, features, module_mask)
+
+    held = copy.deepcopy(net)
+    held.forward = counting  # type: ignore[method-assign]
+    fast = network_rollout(held, *args, evaluate_every=4)
+    assert len(calls) == 12  # once per 0.4 s output step, not 48 times
+    # The window still slides every 0.1 s: successive evaluations see windows 4 steps apart.
+    assert not torch.allclose(calls[1], calls[0])
+    every_step = network_rollout(net, *args)
+    # The first output step starts from the same state, so its forces are the same; later the
+    # held accelerations make the two rollouts differ.
+    torch.testing.assert_close(fast.forces[:, :, 0], every_step.forces[:, :, 0])
+    assert not torch.allclose(fast.positions[:, :, -1], every_step.positions[:, :, -1])
+    with pytest.raises(ValueError, match="evaluate_every"):
+        network_rollout(net, *args, evaluate_every=3)
