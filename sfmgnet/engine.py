@@ -10,8 +10,11 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
+import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -137,10 +140,16 @@ class Engine:
         threads: intra-op threads (1 gives the steadiest single-scene latency here).
         max_batch_agents: padded agents (S × A) per call when batching many scenes.
         warm_up: run two small batches at load so the first request is not the slow one.
+        parallel_calls: calls of one :meth:`predict` run at once, each on its own thread (ONNX
+            Runtime releases the GIL): a large batch is split into at least this many chunks.
+            Default: the machine's cores, at most 4. Several single-threaded calls beat one
+            call with several intra-op threads here, whose per-node synchronisation costs more
+            than these small kernels gain (docs/benchmarks.md).
     """
 
     def __init__(self, model_path: Path = DEFAULT_ONNX, threads: int = 1,
-                 max_batch_agents: int = 2048, warm_up: bool = True) -> None:
+                 max_batch_agents: int = 2048, warm_up: bool = True,
+                 parallel_calls: int | None = None) -> None:
         model_path = Path(model_path)
         if not model_path.is_file():
             raise FileNotFoundError(f"model: no such file: {model_path} (run `sfmgnet export`)")
@@ -169,6 +178,9 @@ class Engine:
             raise ModelCardError(f"model {model_path}: inputs {names}, expected {INPUT_NAMES}")
         self.model_path, self.sha256, self.threads = model_path, digest, threads
         self.max_batch_agents = max_batch_agents
+        self.parallel_calls = max(1, parallel_calls or min(4, os.cpu_count() or 1))
+        self._pool = (ThreadPoolExecutor(self.parallel_calls, thread_name_prefix="engine")
+                      if self.parallel_calls > 1 else None)
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
         self.ready = False
         if warm_up:
@@ -190,29 +202,46 @@ class Engine:
 
     def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES
                 ) -> list[ScenePrediction]:
-        """Predict every scene; scenes of similar size share a padded call."""
+        """Predict every scene; scenes of similar size share a padded call, and the calls of a
+        large batch run ``parallel_calls`` at a time."""
         if not scenes:
             return []
+        for i, scene in enumerate(scenes):  # errors name the caller's index, not a chunk's
+            _check_scene(i, scene)
         order = sorted(range(len(scenes)), key=lambda i: scenes[i].n_agents)
-        results: list[ScenePrediction | None] = [None] * len(scenes)
+        total = sum(scene.n_agents for scene in scenes)
+        # At most max_batch_agents padded agents per call, and enough calls to use the threads
+        # once a batch is large enough to be worth splitting (64 agents: a few ms of work).
+        limit = min(self.max_batch_agents,
+                    max(64, math.ceil(total / self.parallel_calls)))
+        chunks: list[list[int]] = []
         start = 0
         while start < len(order):
             stop = start + 1
-            # Grow the chunk while its padded size stays within max_batch_agents.
+            # Grow the chunk while its padded size stays within the limit.
             while stop < len(order) and (stop + 1 - start) * scenes[order[stop]].n_agents \
-                    <= self.max_batch_agents:
+                    <= limit:
                 stop += 1
-            chunk = [scenes[i] for i in order[start:stop]]
-            positions, velocities, forces = self.run_padded(pad_scenes(chunk, module_mask))
-            for j, i in enumerate(order[start:stop]):
+            chunks.append(order[start:stop])
+            start = stop
+
+        def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
+            return self.run_padded(pad_scenes([scenes[i] for i in chunk], module_mask))
+
+        outputs = (list(self._pool.map(run, chunks)) if self._pool is not None and len(chunks) > 1
+                   else [run(chunk) for chunk in chunks])
+        results: list[ScenePrediction | None] = [None] * len(scenes)
+        for chunk, (positions, velocities, forces) in zip(chunks, outputs, strict=True):
+            for j, i in enumerate(chunk):
                 k = scenes[i].n_agents
                 results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k])
-            start = stop
         return results  # type: ignore[return-value]
 
     def describe(self) -> dict[str, Any]:
         """The model card with what this process loaded."""
         return {**self.card, "loaded": {"path": str(self.model_path), "sha256": self.sha256,
-                                        "threads": self.threads, "ready": self.ready,
+                                        "threads": self.threads,
+                                        "parallel_calls": self.parallel_calls,
+                                        "ready": self.ready,
                                         "horizon_steps": HORIZON_STEPS,
                                         "forces": list(PREDICTED_FORCES)}}

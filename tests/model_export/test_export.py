@@ -143,3 +143,21 @@ def test_the_shipped_onnx_is_the_shipped_weights(shipped: Path, evaluate_every: 
                for row in card["parity"].values())
     engine = Engine(shipped)
     assert engine.ready and engine.sha256 == card["onnx_sha256"]
+
+
+def test_parallel_calls_give_the_same_predictions_and_errors_name_the_callers_index(exported):
+    _, out, _ = exported
+    rng = np.random.default_rng(5)
+    scenes = []
+    for n_agents in rng.integers(1, 30, 40):
+        window = np.cumsum(rng.normal(0.1, 0.05, (n_agents, 10, 2)), axis=1)
+        scenes.append(SceneInput(window, window[:, -1] + 4.0))
+    serial = Engine(out, parallel_calls=1, warm_up=False).predict(scenes)
+    parallel_engine = Engine(out, parallel_calls=2, max_batch_agents=128, warm_up=False)
+    parallel = parallel_engine.predict(scenes)
+    for one, other in zip(serial, parallel, strict=True):
+        np.testing.assert_allclose(one.positions, other.positions, atol=1e-6)
+    wrong_goal = np.zeros((scenes[3].n_agents + 1, 2))
+    bad = [*scenes[:3], SceneInput(scenes[3].window, wrong_goal), *scenes[4:]]
+    with pytest.raises(ValueError, match=r"scenes\[3\]\.goal"):
+        parallel_engine.predict(bad)
