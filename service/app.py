@@ -25,6 +25,7 @@ from prometheus_client import (
     generate_latest,
 )
 from prometheus_client.core import CounterMetricFamily
+from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -138,6 +139,17 @@ class _EvictionCollector:
         for reason, count in self.store.evicted.items():
             family.add_metric([reason], count)
         yield family
+
+
+def json_body(model: BaseModel) -> Response:
+    """``model`` as a JSON response, serialised by pydantic-core in one pass.
+
+    Returning the model itself would have FastAPI dump it to Python objects, validate those
+    again and encode them with the stdlib ``json``: for a 20-agent prediction (2,900 floats)
+    that took 7 ms, almost all of the serving overhead; this takes 0.3 ms. The route's
+    ``response_model`` still documents the body.
+    """
+    return Response(model.__pydantic_serializer__.to_json(model), media_type="application/json")
 
 
 def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
@@ -340,11 +352,11 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     async def post_snapshot(session_id: SessionId, body: Annotated[SnapshotRequest, Body(
             openapi_examples={"eth": {"summary": "a real ETH scene (frame 4769)",
                                       "value": _example("eth_snapshot.json")}})]
-                            ) -> PredictionResponse:
+                            ) -> Response:
         engine = engine_of()
         check_agent_count(len(body.agents))
         if shared:
-            return await snapshot_shared(session_id, body, engine)
+            return json_body(await snapshot_shared(session_id, body, engine))
         session, created = store.get_or_create(session_id, body.frame_id,
                                                [tuple(d) for d in body.destinations])
         async with session.lock:
@@ -354,7 +366,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 if created:
                     store.discard(session_id)
                 raise
-            return await predict_session(session, ids, body, engine)
+            return json_body(await predict_session(session, ids, body, engine))
 
     async def find_session(session_id: str):
         if shared:
@@ -391,51 +403,60 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             raise Problem(404, "Session not found", f"no session {session_id!r}")
         return Response(status_code=204)
 
-    def stateless(body: PredictRequest) -> tuple[list[Track], float, Any]:
+    def tracks_of(body: PredictRequest) -> tuple[list[Track], float]:
         check_agent_count(len(body.agents))
         tracks = [Track(a.id, np.array([h[0] for h in a.history]),
                         np.array([h[1:] for h in a.history])) for a in body.agents]
         now = body.timestamp if body.timestamp is not None else max(
             float(t.times_s[-1]) for t in tracks)
+        return tracks, now
+
+    def estimates_of(bodies: list[PredictRequest], tracks: list[list[Track]],
+                     field_of: Any) -> list[Any]:
+        """The goal estimates of the scenes' histories (one tracker for all, see
+        :func:`service.inference.goal_estimates`); ``field_of(i)`` names scene i's agents."""
         try:
-            tracker = inference.tracker_from_histories(tracks, GoalConfig(), body.destinations)
-        except ValueError as error:
-            raise invalid("agents", str(error)) from error
-        alive = [t.id for t in tracks if t.id in tracker]
-        estimate = None
-        if len(alive) == len(tracks):
-            estimate = tracker.estimate([t.id for t in tracks])
-        return tracks, now, estimate
+            return inference.goal_estimates(
+                [(t, b.destinations) for t, b in zip(tracks, bodies, strict=True)],
+                GoalConfig())
+        except inference.SceneHistoryError as error:
+            raise invalid(field_of(error.index), str(error)) from error
 
     @app.post("/v1/predict", response_model=PredictionResponse, dependencies=v1,
               tags=["prediction"], summary="Stateless: each agent brings its own history")
     async def predict(body: Annotated[PredictRequest, Body(openapi_examples={
             "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
-                    "value": _example("eth_predict.json")}})]) -> PredictionResponse:
+                    "value": _example("eth_predict.json")}})]) -> Response:
         engine = engine_of()
-        tracks, now, estimate = stateless(body)
+        tracks, now = tracks_of(body)
+        estimate = estimates_of([body], [tracks], lambda _: "agents")[0]
         scene, _ = scene_of(tracks, now, body, estimate, engine)
         prediction = None
         if scene is not None:
             prediction = (await run_engine(engine, [scene],
                                            inference.module_mask(body.modules)))[0]
-        return PredictionResponse(timestamp=now, step_s=ANNOTATION_STEP_S,
-                                  frame_id=body.frame_id, model=model_info(engine),
-                                  agents=agents_out(tracks, prediction, body.horizon_steps,
-                                                    estimate))
+        return json_body(PredictionResponse(
+            timestamp=now, step_s=ANNOTATION_STEP_S, frame_id=body.frame_id,
+            model=model_info(engine),
+            agents=agents_out(tracks, prediction, body.horizon_steps, estimate)))
 
     @app.post("/v1/batch", response_model=BatchResponse, dependencies=v1,
               tags=["prediction"], summary="Score many scenes in one batched engine call")
-    async def batch(body: BatchRequest) -> BatchResponse:
+    async def batch(body: BatchRequest) -> Response:
         engine = engine_of()
-        prepared, scenes, masks = [], [], set()
+        parsed = []
         for s, scene_body in enumerate(body.scenes):
             try:
-                tracks, now, estimate = stateless(scene_body)
+                parsed.append(tracks_of(scene_body))
             except Problem as problem:
                 for error in problem.errors:
                     error["field"] = f"scenes[{s}].{error['field']}"
                 raise
+        estimates = estimates_of(body.scenes, [tracks for tracks, _ in parsed],
+                                 lambda s: f"scenes[{s}].agents")
+        prepared, scenes, masks = [], [], set()
+        for s, (scene_body, (tracks, now), estimate) in enumerate(
+                zip(body.scenes, parsed, estimates, strict=True)):
             ids = {t.id for t in tracks}
             for agent_id, future in (scene_body.future or {}).items():
                 if agent_id not in ids:
@@ -474,7 +495,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         metrics = BatchMetrics(ade=float(np.mean(errors_ade)) if errors_ade else None,
                                fde=float(np.mean(errors_fde)) if errors_fde else None,
                                agents=len(errors_ade))
-        return BatchResponse(results=results, metrics=metrics)
+        return json_body(BatchResponse(results=results, metrics=metrics))
 
     @app.get("/v1/model", dependencies=v1, tags=["model"], summary="The model card")
     async def get_model() -> dict[str, Any]:

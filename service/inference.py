@@ -6,6 +6,8 @@ rollout is the exported graph run by :mod:`sfmgnet.engine`. This module only arr
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -105,15 +107,86 @@ def warming_up(agent_id: str, observations: int) -> AgentPrediction:
                                  f"(at least {MIN_OBSERVATIONS} positions at distinct times)")
 
 
-def tracker_from_histories(tracks: Sequence[Track], config: GoalConfig,
-                           destinations: Sequence[Sequence[float]]) -> GoalTracker:
-    """A fresh tracker fed every observation of ``tracks`` in time order (stateless use)."""
-    tracker = GoalTracker(config, destinations or None)
-    by_time: dict[float, list[tuple[str, np.ndarray]]] = {}
-    for track in tracks:
-        for t, p in zip(track.times_s.tolist(), track.positions, strict=True):
-            by_time.setdefault(t, []).append((track.id, p))
-    for t in sorted(by_time):
-        ids = [i for i, _ in by_time[t]]
-        tracker.update(ids, np.array([p for _, p in by_time[t]]), t)
-    return tracker
+class SceneHistoryError(ValueError):
+    """The histories of scene ``index`` cannot be fed to a goal tracker."""
+
+    def __init__(self, index: int, message: str) -> None:
+        super().__init__(message)
+        self.index = index
+
+
+#: Histories are aligned on their scene's last observation and rounded to this [s], so that
+#: scenes observed on the same schedule share one tracker update per step.
+_ALIGNED_TIME_DECIMALS = 6
+
+
+def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
+                   config: GoalConfig) -> list[GoalEstimate | None]:
+    """The IMM goal estimate of every track of every scene from its history alone (stateless
+    prediction and batch scoring); None for a scene where a track was forgotten on the way.
+
+    Each scene is what a fresh tracker fed its observations in time order gives, but all scenes
+    with the same destinations share one tracker, their times shifted so that each scene ends
+    at 0: one update then advances the tracks of every scene observed at that step, instead of
+    one update per scene and step (a batch of 50 scenes × 20 walkers × 4 observations: 4
+    updates of 1000 tracks instead of 200 of 20). Tracks advance by their own time since last
+    seen, so the shift does not change them beyond rounding the times to 1 µs, and a scene's
+    stale tracks are dropped only at that scene's own observation times, as its own tracker
+    would.
+
+    Args:
+        scenes: per scene, its tracks (each with at least one observation) and destinations.
+
+    Raises:
+        SceneHistoryError: naming the first scene whose observations a tracker refuses.
+    """
+    estimates: list[GoalEstimate | None] = [None] * len(scenes)
+    by_destinations: dict[tuple[tuple[float, ...], ...], list[int]] = {}
+    for index, (_, destinations) in enumerate(scenes):
+        by_destinations.setdefault(tuple(map(tuple, destinations)), []).append(index)
+    unbounded = dataclasses.replace(config, forget_after_s=math.inf)
+    for destinations, members in by_destinations.items():
+        keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
+        by_time: dict[float, list[tuple[str, np.ndarray, int]]] = {}
+        for s in members:
+            tracks = scenes[s][0]
+            end = max(float(t.times_s[-1]) for t in tracks)
+            for key, track in zip(keys[s], tracks, strict=True):
+                aligned = np.round(track.times_s - end, _ALIGNED_TIME_DECIMALS)
+                for t, p in zip(aligned.tolist(), track.positions, strict=True):
+                    by_time.setdefault(t, []).append((key, p, s))
+        tracker = GoalTracker(unbounded, list(destinations) or None)
+        try:
+            for t in sorted(by_time):
+                seen = by_time[t]
+                tracker.update([k for k, _, _ in seen], np.array([p for _, p, _ in seen]), t,
+                               forget=False)
+                observed = {s for _, _, s in seen}
+                # Forget as each scene's own tracker would: at its own observation times.
+                tracker.forget(t, among=[k for s in observed for k in keys[s]],
+                               after_s=config.forget_after_s)
+        except ValueError:
+            _raise_for_first_bad_scene(scenes, members, config)
+            raise
+        for s in members:
+            if all(k in tracker for k in keys[s]):
+                estimates[s] = tracker.estimate(keys[s])
+    return estimates
+
+
+def _raise_for_first_bad_scene(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
+                               members: Sequence[int], config: GoalConfig) -> None:
+    """Feed ``members`` one by one to find the scene a tracker refuses, and say which."""
+    for s in members:
+        tracks, destinations = scenes[s]
+        tracker = GoalTracker(config, destinations or None)
+        by_time: dict[float, list[tuple[str, np.ndarray]]] = {}
+        for track in tracks:
+            for t, p in zip(track.times_s.tolist(), track.positions, strict=True):
+                by_time.setdefault(t, []).append((track.id, p))
+        try:
+            for t in sorted(by_time):
+                tracker.update([i for i, _ in by_time[t]], np.array([p for _, p in by_time[t]]),
+                               t)
+        except ValueError as error:
+            raise SceneHistoryError(s, str(error)) from error

@@ -119,7 +119,8 @@ class GoalTracker:
     # ------------------------------------------------------------------ updating
     def update(self, ids: Sequence[object], positions: np.ndarray | Sequence[Sequence[float]],
                timestamp: float,
-               accelerations: np.ndarray | Sequence[Sequence[float]] | None = None) -> None:
+               accelerations: np.ndarray | Sequence[Sequence[float]] | None = None,
+               forget: bool = True) -> None:
         """Feed the positions [m] of ``ids`` observed at ``timestamp`` [s].
 
         ``accelerations`` (n, 2) [m/s²], optional: known non-goal accelerations (the social
@@ -128,7 +129,9 @@ class GoalTracker:
         v' = v + a (v⁰ e_k − v) + dt f, i.e. the control becomes v⁰ e_k + (dt / a) f.
 
         New ids start tracks; known ids advance by their own time since last seen; tracks unseen
-        for more than ``forget_after_s`` are dropped afterwards.
+        for more than ``forget_after_s`` are dropped afterwards (unless ``forget`` is False:
+        the caller then drops them with :meth:`forget`, e.g. only those of one scene when one
+        tracker holds the tracks of several).
 
         Raises:
             ValueError: on duplicate ids, a shape mismatch, non-finite values, or a timestamp
@@ -157,7 +160,8 @@ class GoalTracker:
         self._add_tracks([k for k, seen in zip(keys, known, strict=True) if not seen],
                          z[~known], timestamp)
         self.last_timestamp = float(timestamp)
-        self.forget(timestamp)
+        if forget:
+            self.forget(timestamp)
 
     def _add_tracks(self, keys: list[str], z: np.ndarray, timestamp: float) -> None:
         if not keys:
@@ -254,9 +258,16 @@ class GoalTracker:
         self.mu[r] = 1.0 / self.n_modes
         self._regenerate(r, x_hat[renew, :2], x_hat[renew, 2:])
 
-    def forget(self, now: float) -> list[str]:
-        """Drop tracks unseen for more than ``forget_after_s`` before ``now``; returns them."""
-        stale = now - self.last_time > self.config.forget_after_s
+    def forget(self, now: float, among: Sequence[object] | None = None,
+               after_s: float | None = None) -> list[str]:
+        """Drop tracks unseen for more than ``after_s`` (default ``forget_after_s``) before
+        ``now``, only those of ``among`` if given; returns them."""
+        after_s = self.config.forget_after_s if after_s is None else after_s
+        stale = now - self.last_time > after_s
+        if among is not None:
+            chosen = np.zeros(len(self.ids), dtype=bool)
+            chosen[[self._row[k] for k in map(str, among) if k in self._row]] = True
+            stale &= chosen
         if not stale.any():
             return []
         dropped = [k for k, s in zip(self.ids, stale, strict=True) if s]
