@@ -25,7 +25,6 @@ from prometheus_client import (
     generate_latest,
 )
 from prometheus_client.core import CounterMetricFamily
-from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -46,7 +45,6 @@ from service.problems import (
 from service.redis_store import RedisSessionStore, StoreUnavailableError
 from service.schemas import (
     MAX_SPEED_MPS,
-    BatchMetrics,
     BatchRequest,
     BatchResponse,
     ModelInfo,
@@ -59,7 +57,7 @@ from service.schemas import (
 from service.sessions import SessionStore
 from service.settings import Settings
 from sfmgnet.config import GoalConfig
-from sfmgnet.contract import ANNOTATION_STEP_S, DEFAULT_GOAL_SOURCE
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine
 
 logger = logging.getLogger("service")
@@ -73,6 +71,36 @@ SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
 
 def _example(name: str) -> dict[str, Any]:
     return json.loads((EXAMPLES / name).read_text())
+
+
+class RequestMetrics:
+    """Count and time every HTTP request by route template and status (pure ASGI: Starlette's
+    ``BaseHTTPMiddleware`` ran each request through an extra task and memory stream, about
+    1 ms of a 20-agent snapshot here)."""
+
+    def __init__(self, app: ASGIApp, requests: Counter, latency: Histogram) -> None:
+        self.app, self.requests, self.latency = app, requests, latency
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = time.perf_counter()
+        status = 500  # an exception escaping the app is answered 500 further out
+
+        async def send_noting_status(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_noting_status)
+        finally:
+            # The router records the matched route in the scope it was given.
+            template = getattr(scope.get("route"), "path", "unmatched")
+            self.requests.labels(template, scope["method"], str(status)).inc()
+            self.latency.labels(template).observe(time.perf_counter() - started)
 
 
 class BodyLimit:
@@ -141,15 +169,15 @@ class _EvictionCollector:
         yield family
 
 
-def json_body(model: BaseModel) -> Response:
-    """``model`` as a JSON response, serialised by pydantic-core in one pass.
+def json_body(body: dict[str, Any]) -> Response:
+    """A response body built as a dict (see :func:`service.inference.agents_out`) as JSON.
 
-    Returning the model itself would have FastAPI dump it to Python objects, validate those
-    again and encode them with the stdlib ``json``: for a 20-agent prediction (2,900 floats)
-    that took 7 ms, almost all of the serving overhead; this takes 0.3 ms. The route's
-    ``response_model`` still documents the body.
+    Returning pydantic models let FastAPI dump them to Python objects, validate them again and
+    encode them with the stdlib json: 7 ms of a 20-agent snapshot and most of a batch. The
+    bodies are built in the models' shape instead (a test validates them against the models,
+    which the routes' ``response_model`` still documents) and written by orjson.
     """
-    return Response(model.__pydantic_serializer__.to_json(model), media_type="application/json")
+    return Response(inference.json_bytes(body), media_type="application/json")
 
 
 def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
@@ -209,16 +237,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     app.add_exception_handler(StarletteHTTPException, handle_http)
     app.add_exception_handler(Exception, handle_unexpected)
 
-    @app.middleware("http")
-    async def observe(request: Request, call_next):
-        started = time.perf_counter()
-        response = await call_next(request)
-        route = request.scope.get("route")
-        template = getattr(route, "path", "unmatched")
-        requests.labels(template, request.method, str(response.status_code)).inc()
-        latency.labels(template).observe(time.perf_counter() - started)
-        return response
-
+    app.add_middleware(RequestMetrics, requests=requests, latency=latency)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
 
     def engine_of() -> Engine:
@@ -256,27 +275,21 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         inference_time.observe(time.perf_counter() - started)
         return result
 
-    def scene_of(tracks: list[Track], now: float, body, estimate, engine: Engine):
-        ready = [t for t in tracks if t.ready]
-        if not ready:
-            return None, ready
+    def scene_request(tracks: list[Track], now: float, body, estimate):
+        """The ready tracks of ``tracks`` as a scene to build, or None if none is ready."""
         rows = [i for i, t in enumerate(tracks) if t.ready]
+        if not rows:
+            return None
         sub = None if estimate is None else type(estimate)(
             *(getattr(estimate, f)[rows] for f in estimate.__dataclass_fields__))
-        scene = inference.build_scene(ready, now, body.groups, body.obstacles,
-                                      goal_source(engine), sub)
-        return scene, ready
+        return inference.SceneRequest([tracks[i] for i in rows], now, body.groups,
+                                      body.obstacles, sub)
 
-    def agents_out(tracks: list[Track], prediction, horizon: int, estimate):
-        out, row = [], 0
-        for i, track in enumerate(tracks):
-            if not track.ready:
-                out.append(inference.warming_up(track.id, len(track.times_s)))
-                continue
-            out.append(inference.predicted_agent(track.id, prediction, row, horizon,
-                                                 inference.goal_out(estimate, i)))
-            row += 1
-        return out
+    def scenes_of(requests: list, engine: Engine) -> list:
+        """The engine scenes of ``requests`` (None stays None), built in one call."""
+        built = iter(inference.build_scenes([r for r in requests if r is not None],
+                                            goal_source(engine)))
+        return [None if r is None else next(built) for r in requests]
 
     v1 = [Depends(authorized)]
 
@@ -314,23 +327,24 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         return ids
 
     async def predict_session(session, ids: list[str], body: SnapshotRequest,
-                              engine: Engine) -> PredictionResponse:
+                              engine: Engine) -> dict[str, Any]:
         tracks = [Track(i, np.array([h[0] for h in session.histories[i]]),
                         np.array([h[1:] for h in session.histories[i]])) for i in ids]
         estimate = session.tracker.estimate(ids)
         scene_body = body.model_copy(update={"obstacles": session.obstacles})
-        scene, _ = scene_of(tracks, body.timestamp, scene_body, estimate, engine)
+        scene = scenes_of([scene_request(tracks, body.timestamp, scene_body, estimate)],
+                          engine)[0]
         prediction = None
         if scene is not None:
             prediction = (await run_engine(engine, [scene],
                                            inference.module_mask(body.modules)))[0]
-        return PredictionResponse(
-            session_id=session.session_id, timestamp=body.timestamp, step_s=ANNOTATION_STEP_S,
-            frame_id=body.frame_id, model=model_info(engine),
-            agents=agents_out(tracks, prediction, body.horizon_steps, estimate))
+        return inference.prediction_body(
+            body.timestamp,
+            inference.agents_out(tracks, prediction, body.horizon_steps, estimate),
+            model_info(engine), session_id=session.session_id, frame_id=body.frame_id)
 
     async def snapshot_shared(session_id: str, body: SnapshotRequest,
-                              engine: Engine) -> PredictionResponse:
+                              engine: Engine) -> dict[str, Any]:
         """Optimistic concurrency: load, apply, compare-and-set; a replica that lost the race
         reloads and applies its snapshot to the newer state."""
         for _ in range(SHARED_STORE_ATTEMPTS):
@@ -430,15 +444,14 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         engine = engine_of()
         tracks, now = tracks_of(body)
         estimate = estimates_of([body], [tracks], lambda _: "agents")[0]
-        scene, _ = scene_of(tracks, now, body, estimate, engine)
+        scene = scenes_of([scene_request(tracks, now, body, estimate)], engine)[0]
         prediction = None
         if scene is not None:
             prediction = (await run_engine(engine, [scene],
                                            inference.module_mask(body.modules)))[0]
-        return json_body(PredictionResponse(
-            timestamp=now, step_s=ANNOTATION_STEP_S, frame_id=body.frame_id,
-            model=model_info(engine),
-            agents=agents_out(tracks, prediction, body.horizon_steps, estimate)))
+        return json_body(inference.prediction_body(
+            now, inference.agents_out(tracks, prediction, body.horizon_steps, estimate),
+            model_info(engine), frame_id=body.frame_id))
 
     @app.post("/v1/batch", response_model=BatchResponse, dependencies=v1,
               tags=["prediction"], summary="Score many scenes in one batched engine call")
@@ -454,9 +467,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 raise
         estimates = estimates_of(body.scenes, [tracks for tracks, _ in parsed],
                                  lambda s: f"scenes[{s}].agents")
-        prepared, scenes, masks = [], [], set()
-        for s, (scene_body, (tracks, now), estimate) in enumerate(
-                zip(body.scenes, parsed, estimates, strict=True)):
+        for s, (scene_body, (tracks, _)) in enumerate(zip(body.scenes, parsed, strict=True)):
             ids = {t.id for t in tracks}
             for agent_id, future in (scene_body.future or {}).items():
                 if agent_id not in ids:
@@ -465,11 +476,13 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                     raise invalid(f"scenes[{s}].future.{agent_id}",
                                   f"{len(future)} positions, expected horizon_steps = "
                                   f"{scene_body.horizon_steps}")
-            scene, _ = scene_of(tracks, now, scene_body, estimate, engine)
-            prepared.append((scene_body, tracks, now, estimate, scene))
-            if scene is not None:
-                scenes.append(scene)
-            masks.add(inference.module_mask(scene_body.modules))
+        built = scenes_of([scene_request(tracks, now, scene_body, estimate) for
+                           scene_body, (tracks, now), estimate in
+                           zip(body.scenes, parsed, estimates, strict=True)], engine)
+        prepared = [(scene_body, tracks, now, estimate, scene) for
+                    scene_body, (tracks, now), estimate, scene in
+                    zip(body.scenes, parsed, estimates, built, strict=True)]
+        masks = {inference.module_mask(scene_body.modules) for scene_body in body.scenes}
         # One engine call per module mask (normally one for the whole batch).
         predictions: dict[int, Any] = {}
         for mask in masks:
@@ -480,22 +493,22 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 predictions[i] = result
         results, errors_ade, errors_fde = [], [], []
         for i, (scene_body, tracks, now, estimate, _) in enumerate(prepared):
-            agents = agents_out(tracks, predictions.get(i), scene_body.horizon_steps, estimate)
+            agents = inference.agents_out(tracks, predictions.get(i),
+                                          scene_body.horizon_steps, estimate)
             for agent in agents:
-                future = (scene_body.future or {}).get(agent.id)
-                if future is None or agent.trajectory is None:
+                future = (scene_body.future or {}).get(agent["id"])
+                if future is None or agent["trajectory"] is None:
                     continue
-                distance = np.linalg.norm(np.array(agent.trajectory) - np.array(future), axis=1)
-                agent.ade_m, agent.fde_m = float(distance.mean()), float(distance[-1])
-                errors_ade.append(agent.ade_m)
-                errors_fde.append(agent.fde_m)
-            results.append(PredictionResponse(timestamp=now, step_s=ANNOTATION_STEP_S,
-                                              frame_id=scene_body.frame_id,
-                                              model=model_info(engine), agents=agents))
-        metrics = BatchMetrics(ade=float(np.mean(errors_ade)) if errors_ade else None,
-                               fde=float(np.mean(errors_fde)) if errors_fde else None,
-                               agents=len(errors_ade))
-        return json_body(BatchResponse(results=results, metrics=metrics))
+                distance = np.linalg.norm(agent["trajectory"] - np.array(future), axis=1)
+                agent["ade_m"], agent["fde_m"] = float(distance.mean()), float(distance[-1])
+                errors_ade.append(agent["ade_m"])
+                errors_fde.append(agent["fde_m"])
+            results.append(inference.prediction_body(now, agents, model_info(engine),
+                                                     frame_id=scene_body.frame_id))
+        metrics = {"ade": float(np.mean(errors_ade)) if errors_ade else None,
+                   "fde": float(np.mean(errors_fde)) if errors_fde else None,
+                   "agents": len(errors_ade)}
+        return json_body({"results": results, "metrics": metrics})
 
     @app.get("/v1/model", dependencies=v1, tags=["model"], summary="The model card")
     async def get_model() -> dict[str, Any]:

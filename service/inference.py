@@ -10,10 +10,12 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import orjson
 
-from service.schemas import ALL_MODULES, AgentPrediction, GoalOut, ObstaclesIn
+from service.schemas import ALL_MODULES, GoalOut, ModelInfo, ObstaclesIn
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import ANNOTATION_STEP_S, GOAL_DISTANCE_M, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
@@ -51,14 +53,27 @@ def obstacle_arrays(obstacles: ObstaclesIn | None) -> tuple[np.ndarray, np.ndarr
     return segments, circles
 
 
-def build_scene(tracks: Sequence[Track], now_s: float, groups: Sequence[Sequence[str]],
-                obstacles: ObstaclesIn | None, goal_source: str,
-                estimate: GoalEstimate | None) -> SceneInput:
-    """The engine's scene of ``tracks`` (all ready) at ``now_s``.
+@dataclass(frozen=True)
+class SceneRequest:
+    """What :func:`build_scenes` needs of one scene: its ready tracks at ``now_s``, its groups
+    and obstacles, and the goal estimate of those tracks (or None)."""
+
+    tracks: Sequence[Track]
+    now_s: float
+    groups: Sequence[Sequence[str]]
+    obstacles: ObstaclesIn | None
+    estimate: GoalEstimate | None
+
+
+def build_scenes(requests: Sequence[SceneRequest], goal_source: str) -> list[SceneInput]:
+    """The engine's scenes, every track of every scene resampled in one call.
 
     The goal point lies ``GOAL_DISTANCE_M`` along the goal direction: the IMM's e_α where
     ``goal_source`` is "imm" and the tracker has it, else the observed heading.
     """
+    tracks = [t for r in requests for t in r.tracks]
+    if not tracks:
+        return []
     longest = max(len(t.times_s) for t in tracks)
     times = np.zeros((len(tracks), longest))
     positions = np.zeros((len(tracks), longest, 2))
@@ -66,45 +81,108 @@ def build_scene(tracks: Sequence[Track], now_s: float, groups: Sequence[Sequence
     for i, track in enumerate(tracks):
         n = len(track.times_s)
         times[i, -n:], positions[i, -n:], known[i, -n:] = track.times_s, track.positions, True
-    window = resample_windows(times, positions, known, now_s)
-    direction = heading_directions(times, positions, known, now_s, HEADING_SPAN_S[goal_source])
-    if goal_source == "imm" and estimate is not None:
-        ready = estimate.ready & (np.linalg.norm(estimate.direction, axis=-1) > 0)
-        direction = np.where(ready[:, None], estimate.direction, direction)
-    group_of = {member: g for g, members in enumerate(groups) for member in members}
-    group_id = np.array([group_of.get(t.id, -1) for t in tracks], dtype=np.int64)
-    segments, circles = obstacle_arrays(obstacles)
-    return SceneInput(window, window[:, -1] + GOAL_DISTANCE_M * direction, group_id, segments,
-                      circles)
+    now = np.repeat([r.now_s for r in requests], [len(r.tracks) for r in requests])
+    windows = resample_windows(times, positions, known, now)
+    directions = heading_directions(times, positions, known, now, HEADING_SPAN_S[goal_source])
+    scenes, start = [], 0
+    for request in requests:
+        stop = start + len(request.tracks)
+        window, direction = windows[start:stop], directions[start:stop]
+        start = stop
+        estimate = request.estimate
+        if goal_source == "imm" and estimate is not None:
+            ready = estimate.ready & (np.linalg.norm(estimate.direction, axis=-1) > 0)
+            direction = np.where(ready[:, None], estimate.direction, direction)
+        group_of = {member: g for g, members in enumerate(request.groups) for member in members}
+        group_id = np.array([group_of.get(t.id, -1) for t in request.tracks], dtype=np.int64)
+        segments, circles = obstacle_arrays(request.obstacles)
+        scenes.append(SceneInput(window, window[:, -1] + GOAL_DISTANCE_M * direction, group_id,
+                                 segments, circles))
+    return scenes
+
+
+def goals_out(estimate: GoalEstimate | None, n_tracks: int) -> list[dict[str, Any] | None]:
+    """The reported goal ({position, direction, probability}, as :class:`GoalOut`) of each of
+    ``n_tracks`` rows of ``estimate``: None where the tracker is not ready, or lost the track
+    numerically (a value that is not finite)."""
+    if estimate is None:
+        return [None] * n_tracks
+    position, direction = estimate.goal_most_likely, estimate.direction
+    probability = estimate.probability
+    usable = (estimate.ready & np.isfinite(position).all(-1) & np.isfinite(direction).all(-1)
+              & np.isfinite(probability))
+    return [{"position": p, "direction": d, "probability": q} if ok else None
+            for ok, p, d, q in zip(usable.tolist(), position.tolist(), direction.tolist(),
+                                   probability.tolist(), strict=True)]
 
 
 def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
-    if estimate is None or not estimate.ready[row]:
+    """:func:`goals_out` of one row, as the model."""
+    if estimate is None:
         return None
-    values = (estimate.goal_most_likely[row], estimate.direction[row], estimate.probability[row])
-    if not all(np.isfinite(v).all() for v in values):
-        return None  # the IMM lost the track numerically: no goal to report
-    return GoalOut(position=tuple(estimate.goal_most_likely[row].tolist()),
-                   direction=tuple(estimate.direction[row].tolist()),
-                   probability=float(estimate.probability[row]))
+    one = type(estimate)(*(getattr(estimate, f)[row:row + 1]
+                           for f in estimate.__dataclass_fields__))
+    goal = goals_out(one, 1)[0]
+    return None if goal is None else GoalOut(**goal)
 
 
-def predicted_agent(agent_id: str, prediction: ScenePrediction, row: int, horizon: int,
-                    goal: GoalOut | None) -> AgentPrediction:
-    forces = prediction.forces[row, :horizon]
-    return AgentPrediction(
-        id=agent_id, status="predicted",
-        trajectory=[tuple(p) for p in prediction.positions[row, :horizon].tolist()],
-        forces={name: [tuple(f) for f in forces[:, k].tolist()]
-                for k, name in enumerate(PREDICTED_FORCES)},
-        goal=goal)
+def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, horizon: int,
+               estimate: GoalEstimate | None) -> list[dict[str, Any]]:
+    """The response's agents (:class:`AgentPrediction` bodies), in ``tracks`` order: the ready
+    ones are the rows of ``prediction`` in order, the others warming up.
+
+    Trajectories and forces stay numpy views, for :func:`json_bytes` to write straight from
+    the arrays: turning a 1000-agent batch into Python floats alone took 20 ms.
+
+    Raises:
+        RuntimeError: the engine returned a value that is not finite (a bug, never sent).
+    """
+    if prediction is not None and not (np.isfinite(prediction.positions).all()
+                                       and np.isfinite(prediction.forces).all()):
+        raise RuntimeError("the engine returned non-finite positions or forces")
+    goals = goals_out(estimate, len(tracks))
+    positions = forces = np.zeros((0, 0, 0, 0))
+    if prediction is not None:  # C-contiguous, as orjson writes arrays: (A, 12, 2), (A, F, 12, 2)
+        positions = np.ascontiguousarray(prediction.positions)
+        forces = np.ascontiguousarray(prediction.forces.transpose(0, 2, 1, 3))
+    out, row = [], 0
+    for track, goal in zip(tracks, goals, strict=True):
+        if not track.ready:
+            out.append(warming_up(track.id, len(track.times_s)))
+            continue
+        out.append(_agent(track.id, "predicted", None, positions[row, :horizon],
+                          {name: forces[row, k, :horizon]
+                           for k, name in enumerate(PREDICTED_FORCES)}, goal))
+        row += 1
+    return out
 
 
-def warming_up(agent_id: str, observations: int) -> AgentPrediction:
+def _agent(agent_id: str, status: str, needs: str | None, trajectory: np.ndarray | None,
+           forces: dict[str, np.ndarray] | None, goal: dict[str, Any] | None
+           ) -> dict[str, Any]:
+    """One :class:`AgentPrediction` body, its fields in the model's order."""
+    return {"id": agent_id, "status": status, "needs": needs, "trajectory": trajectory,
+            "forces": forces, "goal": goal, "ade_m": None, "fde_m": None}
+
+
+def prediction_body(timestamp: float, agents: list[dict[str, Any]], model: ModelInfo,
+                    session_id: str | None = None, frame_id: str | None = None
+                    ) -> dict[str, Any]:
+    """A :class:`PredictionResponse` body."""
+    return {"session_id": session_id, "timestamp": timestamp, "step_s": ANNOTATION_STEP_S,
+            "frame_id": frame_id, "model": model.model_dump(), "agents": agents}
+
+
+def json_bytes(body: dict[str, Any]) -> bytes:
+    """``body`` as JSON, numpy arrays written by orjson straight from their buffers."""
+    return orjson.dumps(body, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def warming_up(agent_id: str, observations: int) -> dict[str, Any]:
     missing = MIN_OBSERVATIONS - observations
-    return AgentPrediction(id=agent_id, status="warming_up",
-                           needs=f"{missing} more observation{'s' if missing > 1 else ''} "
-                                 f"(at least {MIN_OBSERVATIONS} positions at distinct times)")
+    return _agent(agent_id, "warming_up",
+                  f"{missing} more observation{'s' if missing > 1 else ''} (at least "
+                  f"{MIN_OBSERVATIONS} positions at distinct times)", None, None, None)
 
 
 class SceneHistoryError(ValueError):
@@ -147,22 +225,29 @@ def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[flo
     unbounded = dataclasses.replace(config, forget_after_s=math.inf)
     for destinations, members in by_destinations.items():
         keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
-        by_time: dict[float, list[tuple[str, np.ndarray, int]]] = {}
-        for s in members:
-            tracks = scenes[s][0]
-            end = max(float(t.times_s[-1]) for t in tracks)
-            for key, track in zip(keys[s], tracks, strict=True):
-                aligned = np.round(track.times_s - end, _ALIGNED_TIME_DECIMALS)
-                for t, p in zip(aligned.tolist(), track.positions, strict=True):
-                    by_time.setdefault(t, []).append((key, p, s))
+        # Every observation of the group as flat arrays, ordered by aligned time: the loop
+        # below then runs once per distinct time, not once per observation.
+        tracks = [t for s in members for t in scenes[s][0]]
+        ends = [max(float(t.times_s[-1]) for t in scenes[s][0]) for s in members]
+        counts = np.array([len(t.times_s) for t in tracks])
+        scene_of_track = np.repeat(members, [len(scenes[s][0]) for s in members])
+        end_of_track = np.repeat(ends, [len(scenes[s][0]) for s in members])
+        times = np.round(np.concatenate([t.times_s for t in tracks])
+                         - np.repeat(end_of_track, counts), _ALIGNED_TIME_DECIMALS)
+        positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
+        key_of = np.repeat(np.array([k for s in members for k in keys[s]], dtype=object),
+                           counts)
+        scene_of = np.repeat(scene_of_track, counts)
+        order = np.argsort(times, kind="stable")
+        distinct, starts = np.unique(times[order], return_index=True)
         tracker = GoalTracker(unbounded, list(destinations) or None)
         try:
-            for t in sorted(by_time):
-                seen = by_time[t]
-                tracker.update([k for k, _, _ in seen], np.array([p for _, p, _ in seen]), t,
-                               forget=False)
-                observed = {s for _, _, s in seen}
+            for t, lo, hi in zip(distinct.tolist(), starts, [*starts[1:], len(order)],
+                                 strict=True):
+                seen = order[lo:hi]
+                tracker.update(key_of[seen].tolist(), positions[seen], t, forget=False)
                 # Forget as each scene's own tracker would: at its own observation times.
+                observed = np.unique(scene_of[seen]).tolist()
                 tracker.forget(t, among=[k for s in observed for k in keys[s]],
                                after_s=config.forget_after_s)
         except ValueError:

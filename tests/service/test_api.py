@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from service.schemas import BatchResponse, PredictionResponse
 from sfmgnet.contract import PREDICTED_FORCES
 from tests.service.conftest import moved
 
@@ -17,6 +18,10 @@ def test_predict_the_swagger_example_as_is(client, predict_body):
     response = client.post("/v1/predict", json=predict_body)
     assert response.status_code == 200, response.text
     body = response.json()
+    # The body is built as a dict for speed: it must still be what the schema documents, key
+    # for key and in the model's order.
+    documented = PredictionResponse.model_validate(body).model_dump(mode="json")
+    assert list(documented) == list(body) and documented == body
     assert body["step_s"] == 0.4 and body["frame_id"] == "eth_world"
     assert body["model"]["name"] == "sfmgnet" and len(body["model"]["sha256"]) == 64
     assert len(body["agents"]) == len(predict_body["agents"])
@@ -60,6 +65,9 @@ def test_session_lifecycle(client, snapshot_body):
     assert "1 more observation" in first.json()["agents"][0]["needs"]
     second = client.post("/v1/sessions/robot-1/snapshots", json=moved(snapshot_body))
     assert second.status_code == 200
+    for response in (first, second):
+        body = response.json()
+        assert PredictionResponse.model_validate(body).model_dump(mode="json") == body
     agents = second.json()["agents"]
     assert {a["status"] for a in agents} == {"predicted"}
     # Everyone moved +0.5 m in x in 0.4 s: the prediction carries on along +x.
@@ -203,6 +211,7 @@ def test_batch_scores_futures_with_the_same_predictions_as_predict(client, predi
     response = client.post("/v1/batch", json={"scenes": [scene, predict_body]})
     assert response.status_code == 200, response.text
     body = response.json()
+    assert BatchResponse.model_validate(body).model_dump(mode="json") == body
     assert body["metrics"]["agents"] == 1
     assert body["metrics"]["ade"] == pytest.approx(1.0) and body["metrics"]["fde"] == \
         pytest.approx(1.0)
