@@ -31,6 +31,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 import sfmgnet
 from service import inference
+from service.batcher import EngineBatcher
 from service.inference import Track
 from service.problems import (
     PROBLEM_MEDIA_TYPE,
@@ -192,6 +193,13 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     inference_time = Histogram("sfmgnet_inference_seconds", "engine time per call",
                                registry=registry,
                                buckets=(0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 1, 5))
+    batched_requests = Histogram("sfmgnet_engine_call_requests",
+                                 "requests whose scenes shared one engine call",
+                                 registry=registry, buckets=(1, 2, 4, 8, 16, 32, 64, 128))
+
+    def engine_call_done(seconds: float, _scenes: int, n_requests: int) -> None:
+        inference_time.observe(seconds)
+        batched_requests.observe(n_requests)
     shared = settings.session_store != "memory"
     if shared:
         store: Any = RedisSessionStore(settings.session_store, settings.session_ttl_s,
@@ -224,6 +232,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         yield
         if grpc_server is not None:
             await grpc_server.stop(grace=5)
+        if app.state.batcher is not None:
+            await run_in_threadpool(app.state.batcher.close)
+            app.state.batcher = None
 
     app = FastAPIOffline(
         title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,
@@ -232,6 +243,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                     "frame, time in seconds; horizons of up to 12 steps of 0.4 s with the "
                     "per-force breakdown. Errors are RFC 9457 problem+json.")
     app.state.engine, app.state.store, app.state.settings = engine, store, settings
+    app.state.batcher = None
     app.add_exception_handler(Problem, handle_problem)
     app.add_exception_handler(RequestValidationError, handle_validation)
     app.add_exception_handler(StarletteHTTPException, handle_http)
@@ -270,10 +282,12 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             raise invalid(field, f"{count} agents, the limit is {settings.max_agents}")
 
     async def run_engine(engine: Engine, scenes, mask):
-        started = time.perf_counter()
-        result = await run_in_threadpool(engine.predict, scenes, mask)
-        inference_time.observe(time.perf_counter() - started)
-        return result
+        """The engine's predictions, through the batcher: off the event loop, and sharing one
+        call with whatever other requests are waiting (service/batcher.py)."""
+        batcher = app.state.batcher
+        if batcher is None or batcher.engine is not engine:
+            batcher = app.state.batcher = EngineBatcher(engine, on_call=engine_call_done)
+        return await batcher.predict(scenes, mask)
 
     def scene_request(tracks: list[Track], now: float, body, estimate):
         """The ready tracks of ``tracks`` as a scene to build, or None if none is ready."""

@@ -469,8 +469,11 @@ def cmd_serve(args: argparse.Namespace) -> None:
         raise CommandError(f"--api-keys-file: {error}") from error
     if keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
+    # Idle keep-alive connections are kept 75 s (nginx's default), longer than clients' pools
+    # keep them (httpx: 5 s): with uvicorn's 5 s the two timers race, and a client reusing a
+    # connection the server is closing gets a ReadError (kserve/kserve#5446).
     common = {"host": args.host, "port": args.port, "log_level": "info",
-              "timeout_graceful_shutdown": 10}
+              "timeout_graceful_shutdown": 10, "timeout_keep_alive": 75}
     if args.workers > 1 and args.grpc_port is not None:
         raise CommandError("--grpc-port: gRPC is served by one process (run one replica per "
                            "port on the shared Redis store instead of --workers)")
