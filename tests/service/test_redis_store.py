@@ -14,9 +14,11 @@ import subprocess
 import time
 from collections.abc import Iterator
 
+import grpc
 import httpx
 import pytest
 
+from clients.grpc_client import GrpcPredictorClient
 from tests.service.conftest import free_port, moved, start_server
 
 REDIS = shutil.which("redis-server")
@@ -121,9 +123,12 @@ def test_concurrent_writers_lose_no_snapshot(redis_url, snapshot_body):
 
 def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
     require_redis()
-    port = free_port()
+    port, grpc_port = free_port(), free_port()
     redis_process = start_redis(port)
-    service, url = start_service(f"redis://127.0.0.1:{port}/0")
+    running = start_server("--session-store", f"redis://127.0.0.1:{port}/0", "--grpc-port",
+                           str(grpc_port))
+    service, url = running.process, running.url
+    grpc_client = GrpcPredictorClient(f"127.0.0.1:{grpc_port}")
     try:
         assert httpx.post(f"{url}/v1/sessions/a/snapshots", json=snapshot_body,
                           timeout=30).status_code == 200
@@ -134,11 +139,21 @@ def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
         assert response.status_code == 503
         assert response.headers["content-type"] == "application/problem+json"
         assert httpx.get(f"{url}/v1/sessions/a", timeout=30).status_code == 503
+        # gRPC says the same: UNAVAILABLE with REST's message, on the stream and on a read.
+        with pytest.raises(grpc.RpcError) as streamed:
+            list(grpc_client.stream_session("a", [moved(snapshot_body)]))
+        assert streamed.value.code() == grpc.StatusCode.UNAVAILABLE
+        assert streamed.value.details() == response.json()["detail"]
+        with pytest.raises(grpc.RpcError) as read:
+            grpc_client.session("a")
+        assert read.value.code() == grpc.StatusCode.UNAVAILABLE
         assert httpx.get(f"{url}/healthz").status_code == 200  # the process is fine
         redis_process = start_redis(port)  # Redis is back (empty: it kept nothing)
         response = httpx.post(f"{url}/v1/sessions/b/snapshots", json=snapshot_body, timeout=30)
         assert response.status_code == 200, response.text
+        assert grpc_client.session("b").snapshots == 1
     finally:
+        grpc_client.close()
         service.kill()
         redis_process.kill()
 
