@@ -39,11 +39,16 @@ class WindowedNetworkAcceleration:
         self.evaluate_every = evaluate_every
         self._calls = 0
         self._held: Tensor | None = None
+        self._unseen: list[Tensor] = []  # positions since the window was last brought up to date
 
     def __call__(self, state: State) -> Tensor:
         if self._calls:  # the first call sees the window's own last position
-            self.window = torch.cat([self.window[:, :, 1:], state.pos.unsqueeze(2)], dim=2)
+            self._unseen.append(state.pos.unsqueeze(2))
         if self._held is None or self._calls % self.evaluate_every == 0:  # Python ints only
+            if self._unseen:  # slide by all the steps since the last evaluation in one cat
+                self.window = torch.cat([self.window[:, :, len(self._unseen):], *self._unseen],
+                                        dim=2)
+                self._unseen = []
             features = scene_features(self.window, self.goal, self.statics,
                                       self.params.fov_half_angle_rad, self.dt_s)
             self._held = self.net(features, self.module_mask)

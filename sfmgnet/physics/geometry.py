@@ -29,9 +29,8 @@ def unit_and_norm(vec: Tensor, eps: float = DEFAULT_EPS_M) -> tuple[Tensor, Tens
     Returns:
         (unit (..., 2), norm (...)): ``unit = vec / max(|vec|, eps)``, ``norm = |vec|``.
     """
-    norm = torch.linalg.vector_norm(vec, dim=-1)
-    unit = vec / norm.clamp_min(eps).unsqueeze(-1)
-    return unit, norm
+    norm = torch.linalg.vector_norm(vec, dim=-1, keepdim=True)
+    return vec / norm.clamp_min(eps), norm.squeeze(-1)  # (the squeeze is dropped if unused)
 
 
 class NearestObstacle(NamedTuple):

@@ -25,17 +25,21 @@ def clamp_speed(vel: Tensor, max_speed: Tensor) -> Tensor:
     """Scale velocities down so that |v| ≤ max_speed, keeping their direction.
 
     Args:
-        vel: (S, A, 2) [m/s]; max_speed: (S, A) [m/s].
+        vel: (S, A, 2) [m/s]; max_speed: (S, A) [m/s], or (S, A, 1) (what a rollout passes:
+            it shapes the limit once, not at each of its steps).
     """
-    speed = torch.linalg.vector_norm(vel, dim=-1)
+    if max_speed.dim() == vel.dim() - 1:
+        max_speed = max_speed.unsqueeze(-1)
+    speed = torch.linalg.vector_norm(vel, dim=-1, keepdim=True)
     # factor = min(1, v_max / |v|); the floor avoids 0/0 for agents at rest.
     factor = (max_speed / speed.clamp_min(_SPEED_EPS_MPS)).clamp(max=1.0)
-    return vel * factor.unsqueeze(-1)
+    return vel * factor
 
 
 class Integrator(Protocol):
     def step(self, state: State, acc: Tensor, max_speed: Tensor, dt_s: float) -> State:
-        """Advance ``state`` by ``dt_s`` seconds under acceleration ``acc`` (S, A, 2) [m/s²]."""
+        """Advance ``state`` by ``dt_s`` seconds under acceleration ``acc`` (S, A, 2) [m/s²],
+        speeds clamped at ``max_speed`` (S, A) or (S, A, 1) [m/s]."""
         ...
 
 

@@ -52,16 +52,18 @@ def rollout(
     """
     integrator = integrator or SemiImplicitEuler()
     keep = agent_mask.unsqueeze(-1)
-    state = start
+    # Padding stays put: at rest, with a speed limit of zero, whatever acceleration it is
+    # given (the clamp scales any velocity to 0, so x + 0·dt = x exactly). Set once here, not
+    # masked at each of the steps.
+    state = State(start.pos, torch.where(keep, start.vel, 0.0))
+    limit = torch.where(keep, max_speed.unsqueeze(-1), 0.0)  # (S, A, 1)
     positions, velocities, forces = [], [], []
     for _ in range(n_outputs):
         for internal in range(output_every):
             accelerations = acceleration(state)
             if internal == 0:
                 forces.append(accelerations)
-            moved = integrator.step(state, accelerations[:, :, -1], max_speed, dt_s)
-            state = State(torch.where(keep, moved.pos, state.pos),
-                          torch.where(keep, moved.vel, state.vel))
+            state = integrator.step(state, accelerations[:, :, -1], limit, dt_s)
         positions.append(state.pos)
         velocities.append(state.vel)
     return Rollout(torch.stack(positions, 2), torch.stack(velocities, 2), torch.stack(forces, 2))
