@@ -2,6 +2,9 @@
 /v1/batch throughput; the same requests with the engine replaced by constant velocity, so the
 serving overhead shows as a ratio.
 
+Both shipped graphs (the network every 0.1 s, and once per 0.4 s), then constant velocity;
+the engine as the service builds it (one intra-op thread, chunks of a batch in parallel).
+
 Run: .venv/bin/python benchmarks/bench_service.py [--rate 50] [--seconds 20] [--json PATH]
 """
 
@@ -110,8 +113,10 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     results: dict[str, Any] = {"rate_per_s": args.rate, "agents": N_AGENTS}
-    for name, engine, port in (("sfmgnet", Engine(threads=2), 8731),
-                               ("cv engine", ConstantVelocityEngine(), 8732)):
+    engines = (("sfmgnet", Engine(Path("models/sfmgnet.onnx")), 8731),
+               ("sfmgnet-fast", Engine(Path("models/sfmgnet-fast.onnx")), 8732),
+               ("cv engine", ConstantVelocityEngine(), 8733))
+    for name, engine, port in engines:
         server = serve(engine, port)
         url = f"http://127.0.0.1:{port}"
         results[name] = {"snapshot": session_latency(url, args.rate, args.seconds),
@@ -123,8 +128,9 @@ def main() -> None:
               f"at {args.rate:.0f}/s; batch {row['batch_50x20']['agent_horizons_per_s']:.0f} "
               "agent-horizons/s")
         time.sleep(0.5)
-    results["overhead_ratio_median"] = (results["sfmgnet"]["snapshot"]["median_ms"]
-                                        / results["cv engine"]["snapshot"]["median_ms"])
+    results["overhead_ratio_median"] = {
+        name: results[name]["snapshot"]["median_ms"] / results["cv engine"]["snapshot"][
+            "median_ms"] for name in ("sfmgnet", "sfmgnet-fast")}
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
 
