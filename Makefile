@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench-sim bench-imm bench-engine export openapi clean
+.PHONY: run test lint bench-sim bench-imm bench-engine bench-service bench-load export openapi clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,6 +35,14 @@ bench-imm: $(STAMP)
 
 bench-engine: $(STAMP)
 	$(BIN)/python benchmarks/bench_engine.py
+
+bench-service: $(STAMP)
+	$(BIN)/python benchmarks/bench_service.py --seconds 15
+
+# Needs redis-server on PATH for the Redis rows; run it again with
+# ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.
+bench-load: $(STAMP)
+	$(BIN)/python benchmarks/bench_load.py --rate 200 --sessions 100 --seconds 60 $(ARGS)
 
 # Re-export the shipped weights (parity checked against torch; needs the data for eth).
 export: $(STAMP)
