@@ -17,14 +17,15 @@ import orjson
 
 from service.schemas import ALL_MODULES, GoalOut, ModelInfo, ObstaclesIn
 from sfmgnet.config import GoalConfig
-from sfmgnet.contract import ANNOTATION_STEP_S, GOAL_DISTANCE_M, PREDICTED_FORCES
+from sfmgnet.contract import (
+    ANNOTATION_STEP_S,
+    GOAL_DISTANCE_M,
+    HEADING_SPAN_S,
+    PREDICTED_FORCES,
+)
 from sfmgnet.engine import SceneInput, ScenePrediction
 from sfmgnet.goals.tracker import GoalEstimate, GoalTracker
 from sfmgnet.tracks import MIN_OBSERVATIONS, heading_directions, resample_windows
-
-#: How far back each goal source looks for the heading it falls back on (or uses) [s].
-HEADING_SPAN_S = {"imm": ANNOTATION_STEP_S, "heading": ANNOTATION_STEP_S,
-                  "heading3": 3 * ANNOTATION_STEP_S}
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,10 @@ GOAL_DISTANCE_M: Final = 10.0
 #: Where a rollout's goal direction comes from: the IMM's e_α, the last observed heading, or
 #: the mean heading over the last three observed steps (the direction cv3 extrapolates).
 GOAL_SOURCES: Final = ("imm", "heading", "heading3")
+#: How far back each goal source's heading looks [s] ("imm" falls back on the last step's
+#: heading where the IMM has no estimate yet).
+HEADING_SPAN_S: Final = {"imm": ANNOTATION_STEP_S, "heading": ANNOTATION_STEP_S,
+                         "heading3": 3 * ANNOTATION_STEP_S}
 #: The network predictors' default goal source: the 1.2 s heading, which measured better than
 #: the IMM on every real scene (docs/experiments.md); the IMM stays selectable.
 DEFAULT_GOAL_SOURCE: Final = "heading3"

@@ -74,3 +74,47 @@ def heading_directions(times_s: np.ndarray, positions: np.ndarray, known: np.nda
     step = ends[..., 1, :] - ends[..., 0, :]
     norm = np.linalg.norm(step, axis=-1, keepdims=True)
     return np.where(norm > 1e-9, step / np.maximum(norm, 1e-9), 0.0)
+
+
+def _on_grid(known: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times of tracks annotated every ``step_s`` (T,) steps, and a known mask every track can
+    be resampled with: tracks with fewer than two known observations (padding, or seen once)
+    get two fake ones at the end and are reported as not ``usable``.
+
+    Returns:
+        (times (..., T) [s], safe_known (..., T), usable (...)).
+    """
+    usable = known.sum(axis=-1) >= MIN_OBSERVATIONS
+    n_steps = known.shape[-1]
+    times = np.broadcast_to(np.arange(n_steps) * step_s, known.shape)
+    safe_known = np.where(usable[..., None], known, np.arange(n_steps) >= n_steps - 2)
+    return times, safe_known, usable
+
+
+def grid_windows(positions: np.ndarray, known: np.ndarray, step_s: float,
+                 n_steps: int = WINDOW_STEPS, dt_s: float = SIM_STEP_S) -> np.ndarray:
+    """:func:`resample_windows` of tracks annotated every ``step_s``, ending at the last step;
+    zeros for tracks with fewer than two known observations.
+
+    Args:
+        positions: (..., T, 2) [m]; known: (..., T) bool.
+
+    Returns:
+        (..., n_steps, 2) [m].
+    """
+    times, safe_known, usable = _on_grid(known, step_s)
+    window = resample_windows(times, positions, safe_known, times[..., -1], n_steps, dt_s)
+    return np.where(usable[..., None, None], window, 0.0)
+
+
+def grid_heading_directions(positions: np.ndarray, known: np.ndarray, step_s: float,
+                            span_s: float) -> np.ndarray:
+    """:func:`heading_directions` of tracks annotated every ``step_s``, at the last step; zero
+    for tracks with fewer than two known observations.
+
+    Returns:
+        (..., 2).
+    """
+    times, safe_known, usable = _on_grid(known, step_s)
+    direction = heading_directions(times, positions, safe_known, times[..., -1], span_s)
+    return np.where(usable[..., None], direction, 0.0)

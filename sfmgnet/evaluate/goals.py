@@ -18,11 +18,12 @@ import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import GOAL_SOURCES, NO_GROUP
+from sfmgnet.contract import GOAL_SOURCES, HEADING_SPAN_S, NO_GROUP
 from sfmgnet.data.base import Recording, Tracks
 from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
 from sfmgnet.physics.forces import Obstacles, social_accelerations
+from sfmgnet.tracks import grid_heading_directions
 
 #: Targets that move less than this in the 4.8 s horizon are left out [m].
 MIN_DISPLACEMENT_M = 0.5
@@ -145,7 +146,8 @@ def scene_goal_errors(windows: WindowBatch, config: GoalConfig) -> dict[str, Any
     def errors(direction: np.ndarray) -> dict[str, Any]:
         return _summary(angular_errors_deg(direction[target][keep], truth))
 
-    heading = windows.history[:, :, -1] - windows.history[:, :, -2]
+    heading = grid_heading_directions(windows.history, windows.history_mask, windows.step_s,
+                                      HEADING_SPAN_S["heading"])
     social = observed_social_accelerations(windows)
     results = {
         "imm": errors(window_goal_directions(windows, config, False, social)[0]),
@@ -203,11 +205,9 @@ def goal_points(windows: WindowBatch, config: GoalConfig, source: str,
     if source not in GOAL_SOURCES:
         raise ValueError(f"goal source {source!r}; known: {', '.join(GOAL_SOURCES)}")
     now = windows.history[:, :, OBS_STEPS - 1]
-    steps = 3 if source == "heading3" else 1
-    last = now - windows.history[:, :, OBS_STEPS - 1 - steps]
-    known_before = windows.history_mask[:, :, OBS_STEPS - 1 - steps]
-    last = np.where(known_before[..., None], last, now - windows.history[:, :, OBS_STEPS - 2])
-    heading = last / np.maximum(np.linalg.norm(last, axis=-1, keepdims=True), 1e-9)
+    # The heading the service computes from a session's tracks, on the annotation grid.
+    heading = grid_heading_directions(windows.history, windows.history_mask, windows.step_s,
+                                      HEADING_SPAN_S[source])
     if source == "imm":
         direction, _ = window_goal_directions(windows, config, use_destinations=True,
                                               social=observed_social_accelerations(windows))

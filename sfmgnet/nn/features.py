@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
 import torch
 from torch import Tensor
 
@@ -32,7 +31,7 @@ from sfmgnet.physics.geometry import (
     slot_padding,
     unit_and_norm,
 )
-from sfmgnet.tracks import MIN_OBSERVATIONS, resample_windows
+from sfmgnet.tracks import grid_windows
 
 #: Positions in the observation window (the paper's n); defined with the graph's contract.
 #: Neighbour slots, one net3_i each (the paper's nine).
@@ -181,13 +180,6 @@ def interpolate_window(history: Tensor, history_mask: Tensor, step_s: float,
     Returns:
         (S, A, n_steps, 2) positions at ``dt_s`` steps ending at the last history step [m].
     """
-    known = history_mask.numpy().astype(bool)
-    usable = known.sum(axis=-1) >= MIN_OBSERVATIONS
-    n_hist = history.shape[2]
-    times = np.broadcast_to(np.arange(n_hist) * step_s, known.shape)
-    # Tracks that cannot be resampled (padding) get two fake observations, then zeros.
-    safe_known = np.where(usable[..., None], known, np.arange(n_hist) >= n_hist - 2)
-    window = resample_windows(times, history.detach().double().numpy(), safe_known,
-                              (n_hist - 1) * step_s, n_steps, dt_s)
-    window = np.where(usable[..., None, None], window, 0.0)
+    window = grid_windows(history.detach().double().numpy(),
+                          history_mask.numpy().astype(bool), step_s, n_steps, dt_s)
     return torch.from_numpy(window).to(history.dtype)
