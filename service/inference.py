@@ -223,56 +223,56 @@ def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[flo
     by_destinations: dict[tuple[tuple[float, ...], ...], list[int]] = {}
     for index, (_, destinations) in enumerate(scenes):
         by_destinations.setdefault(tuple(map(tuple, destinations)), []).append(index)
-    unbounded = dataclasses.replace(config, forget_after_s=math.inf)
     for destinations, members in by_destinations.items():
-        keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
-        # Every observation of the group as flat arrays, ordered by aligned time: the loop
-        # below then runs once per distinct time, not once per observation.
-        tracks = [t for s in members for t in scenes[s][0]]
-        ends = [max(float(t.times_s[-1]) for t in scenes[s][0]) for s in members]
-        counts = np.array([len(t.times_s) for t in tracks])
-        scene_of_track = np.repeat(members, [len(scenes[s][0]) for s in members])
-        end_of_track = np.repeat(ends, [len(scenes[s][0]) for s in members])
-        times = np.round(np.concatenate([t.times_s for t in tracks])
-                         - np.repeat(end_of_track, counts), _ALIGNED_TIME_DECIMALS)
-        positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
-        key_of = np.repeat(np.array([k for s in members for k in keys[s]], dtype=object),
-                           counts)
-        scene_of = np.repeat(scene_of_track, counts)
-        order = np.argsort(times, kind="stable")
-        distinct, starts = np.unique(times[order], return_index=True)
-        tracker = GoalTracker(unbounded, list(destinations) or None)
         try:
-            for t, lo, hi in zip(distinct.tolist(), starts, [*starts[1:], len(order)],
-                                 strict=True):
-                seen = order[lo:hi]
-                tracker.update(key_of[seen].tolist(), positions[seen], t, forget=False)
-                # Forget as each scene's own tracker would: at its own observation times.
-                observed = np.unique(scene_of[seen]).tolist()
-                tracker.forget(t, among=[k for s in observed for k in keys[s]],
-                               after_s=config.forget_after_s)
-        except ValueError:
-            _raise_for_first_bad_scene(scenes, members, config)
+            found = _group_estimates(scenes, members, destinations, config)
+        except ValueError as error:
+            # Which scene was refused: each alone (a batch with a bad scene is rare).
+            if len(members) == 1:
+                raise SceneHistoryError(members[0], str(error)) from error
+            for s in members:
+                try:
+                    _group_estimates(scenes, [s], destinations, config)
+                except ValueError as alone:
+                    raise SceneHistoryError(s, str(alone)) from alone
             raise
-        for s in members:
-            if all(k in tracker for k in keys[s]):
-                estimates[s] = tracker.estimate(keys[s])
+        for s, estimate in zip(members, found, strict=True):
+            estimates[s] = estimate
     return estimates
 
 
-def _raise_for_first_bad_scene(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
-                               members: Sequence[int], config: GoalConfig) -> None:
-    """Feed ``members`` one by one to find the scene a tracker refuses, and say which."""
-    for s in members:
-        tracks, destinations = scenes[s]
-        tracker = GoalTracker(config, destinations or None)
-        by_time: dict[float, list[tuple[str, np.ndarray]]] = {}
-        for track in tracks:
-            for t, p in zip(track.times_s.tolist(), track.positions, strict=True):
-                by_time.setdefault(t, []).append((track.id, p))
-        try:
-            for t in sorted(by_time):
-                tracker.update([i for i, _ in by_time[t]], np.array([p for _, p in by_time[t]]),
-                               t)
-        except ValueError as error:
-            raise SceneHistoryError(s, str(error)) from error
+def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
+                     members: Sequence[int], destinations: Sequence[Sequence[float]],
+                     config: GoalConfig) -> list[GoalEstimate | None]:
+    """:func:`goal_estimates` of ``members``, scenes with the same ``destinations``, through
+    one tracker.
+
+    Raises:
+        ValueError: the tracker refused an observation.
+    """
+    keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
+    # Every observation of the group as flat arrays, ordered by aligned time: the loop below
+    # then runs once per distinct time, not once per observation.
+    tracks = [t for s in members for t in scenes[s][0]]
+    ends = [max(float(t.times_s[-1]) for t in scenes[s][0]) for s in members]
+    counts = np.array([len(t.times_s) for t in tracks])
+    scene_of_track = np.repeat(members, [len(scenes[s][0]) for s in members])
+    end_of_track = np.repeat(ends, [len(scenes[s][0]) for s in members])
+    times = np.round(np.concatenate([t.times_s for t in tracks])
+                     - np.repeat(end_of_track, counts), _ALIGNED_TIME_DECIMALS)
+    positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
+    key_of = np.repeat(np.array([k for s in members for k in keys[s]], dtype=object), counts)
+    scene_of = np.repeat(scene_of_track, counts)
+    order = np.argsort(times, kind="stable")
+    distinct, starts = np.unique(times[order], return_index=True)
+    tracker = GoalTracker(dataclasses.replace(config, forget_after_s=math.inf),
+                          list(destinations) or None)
+    for t, lo, hi in zip(distinct.tolist(), starts, [*starts[1:], len(order)], strict=True):
+        seen = order[lo:hi]
+        tracker.update(key_of[seen].tolist(), positions[seen], t, forget=False)
+        # Forget as each scene's own tracker would: at its own observation times.
+        observed = np.unique(scene_of[seen]).tolist()
+        tracker.forget(t, among=[k for s in observed for k in keys[s]],
+                       after_s=config.forget_after_s)
+    return [tracker.estimate(keys[s]) if all(k in tracker for k in keys[s]) else None
+            for s in members]

@@ -101,6 +101,11 @@ def pad_scenes(scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_
     """Stack scenes into one padded batch in the graph's input format."""
     for i, scene in enumerate(scenes):
         _check_scene(i, scene)
+    return _padded(scenes, module_mask)
+
+
+def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[str, np.ndarray]:
+    """:func:`pad_scenes` of scenes already checked."""
     n = len(scenes)
     a = max(s.n_agents for s in scenes)
     m = max((0 if s.segments is None else len(s.segments)) for s in scenes)
@@ -226,7 +231,7 @@ class Engine:
             start = stop
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
-            return self.run_padded(pad_scenes([scenes[i] for i in chunk], module_mask))
+            return self.run_padded(_padded([scenes[i] for i in chunk], module_mask))
 
         outputs = (list(self._pool.map(run, chunks)) if self._pool is not None and len(chunks) > 1
                    else [run(chunk) for chunk in chunks])
