@@ -2,8 +2,12 @@
 /v1/batch throughput; the same requests with the engine replaced by constant velocity, so the
 serving overhead shows as a ratio.
 
-Both shipped graphs (the network every 0.1 s, and once per 0.4 s), then constant velocity;
-the engine as the service builds it (one intra-op thread, chunks of a batch in parallel).
+Each engine runs in its own server process, started as ``sfmgnet serve`` starts it (one
+worker, the engine's worker thread pinned to the last CPU, uvicorn with httptools); this
+process is only the client. Snapshot latency is measured twice: with httpx, the Python client
+most callers use (about 1 ms of its own per request), and with a minimal keep-alive HTTP/1.1
+client (clients/load.py), which shows the server's own latency. Both shipped graphs (the
+network every 0.1 s, and once per 0.4 s), then constant velocity.
 
 Run: .venv/bin/python benchmarks/bench_service.py [--rate 50] [--seconds 20] [--json PATH]
 """
@@ -11,9 +15,11 @@ Run: .venv/bin/python benchmarks/bench_service.py [--rate 50] [--seconds 20] [--
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import statistics
-import threading
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -22,10 +28,12 @@ import httpx
 import numpy as np
 import uvicorn
 
+from clients.load import Connection
 from service.app import create_app
 from service.settings import Settings
+from sfmgnet.cli import engine_cpu_of, uvicorn_options
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
-from sfmgnet.engine import Engine, SceneInput, ScenePrediction
+from sfmgnet.engine import SceneInput, ScenePrediction
 
 N_AGENTS = 20
 
@@ -53,13 +61,30 @@ class ConstantVelocityEngine:
         return self.card
 
 
-def serve(engine: Any, port: int) -> uvicorn.Server:
-    app = create_app(Settings(model_path=Path("models/sfmgnet.onnx")), engine=engine)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    threading.Thread(target=server.run, daemon=True).start()
-    while not server.started:
-        time.sleep(0.05)
-    return server
+def serve_constant_velocity(port: int) -> None:
+    """A server process like ``sfmgnet serve``'s, with the constant-velocity engine."""
+    settings = Settings(model_path=Path("models/sfmgnet.onnx"), engine_cpu=engine_cpu_of("auto"))
+    options = {**uvicorn_options("127.0.0.1", port), "log_level": "warning"}
+    uvicorn.run(create_app(settings, engine=ConstantVelocityEngine()), **options)
+
+
+def start_server(args: list[str], port: int) -> subprocess.Popen:
+    """A server process (``sfmgnet serve`` with ``args``, or this file's constant-velocity
+    one), once it answers /readyz."""
+    command = ([sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), *args]
+               if args else [sys.executable, __file__, "--serve-cv", str(port)])
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while True:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=2).status_code == 200:
+                return process
+        except httpx.HTTPError:
+            pass
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            raise RuntimeError(f"server {command} did not start")
+        time.sleep(0.3)
 
 
 def walkers(t: float, n: int = N_AGENTS) -> list[dict[str, Any]]:
@@ -70,7 +95,14 @@ def walkers(t: float, n: int = N_AGENTS) -> list[dict[str, Any]]:
     return [{"id": str(i), "position": (start[i] + velocity[i] * t).tolist()} for i in range(n)]
 
 
+def latency_summary(latencies: list[float]) -> dict[str, float]:
+    ordered = sorted(latencies[2:])  # the first two warm the session up
+    return {"requests": len(latencies), "median_ms": 1e3 * statistics.median(ordered),
+            "p99_ms": 1e3 * ordered[int(0.99 * (len(ordered) - 1))]}
+
+
 def session_latency(url: str, rate: float, seconds: float) -> dict[str, float]:
+    """Snapshots of one session paced at ``rate``, each timed around httpx's ``post``."""
     latencies = []
     with httpx.Client(base_url=url, timeout=10) as client:
         period = 1.0 / rate
@@ -86,9 +118,28 @@ def session_latency(url: str, rate: float, seconds: float) -> dict[str, float]:
             assert response.status_code == 200, response.text
             n += 1
         client.delete("/v1/sessions/bench")
-    ordered = sorted(latencies[2:])  # the first two warm the session up
-    return {"requests": len(latencies), "median_ms": 1e3 * statistics.median(ordered),
-            "p99_ms": 1e3 * ordered[int(0.99 * (len(ordered) - 1))]}
+    return latency_summary(latencies)
+
+
+def session_latency_minimal_client(port: int, rate: float, seconds: float) -> dict[str, float]:
+    """The same snapshots through one raw keep-alive connection (clients/load.py)."""
+
+    async def run() -> list[float]:
+        connection = Connection("127.0.0.1", port)
+        latencies, period = [], 1.0 / rate
+        started, n = time.perf_counter(), 0
+        while time.perf_counter() - started < seconds:
+            await asyncio.sleep(max(0.0, started + n * period - time.perf_counter()))
+            body = {"timestamp": n * period, "agents": walkers(n * period)}
+            sent = time.perf_counter()
+            status, content = await connection.post("/v1/sessions/bench-raw/snapshots", body)
+            latencies.append(time.perf_counter() - sent)
+            assert status == 200, content[:300]
+            n += 1
+        connection.close()
+        return latencies
+
+    return latency_summary(asyncio.run(run()))
 
 
 def batch_throughput(url: str, scenes_per_request: int, requests: int) -> dict[str, float]:
@@ -111,23 +162,34 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=50.0)
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--serve-cv", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.serve_cv is not None:
+        serve_constant_velocity(args.serve_cv)
+        return
     results: dict[str, Any] = {"rate_per_s": args.rate, "agents": N_AGENTS}
-    engines = (("sfmgnet", Engine(Path("models/sfmgnet.onnx")), 8731),
-               ("sfmgnet-fast", Engine(Path("models/sfmgnet-fast.onnx")), 8732),
-               ("cv engine", ConstantVelocityEngine(), 8733))
-    for name, engine, port in engines:
-        server = serve(engine, port)
+    servers = (("sfmgnet", ["--model", "models/sfmgnet.onnx"], 8731),
+               ("sfmgnet-fast", ["--model", "models/sfmgnet-fast.onnx"], 8732),
+               ("cv engine", [], 8733))
+    for name, serve_args, port in servers:
+        process = start_server(serve_args, port)
         url = f"http://127.0.0.1:{port}"
-        results[name] = {"snapshot": session_latency(url, args.rate, args.seconds),
-                         "batch_50x20": batch_throughput(url, 50, 5)}
-        server.should_exit = True
+        try:
+            results[name] = {
+                "snapshot": session_latency(url, args.rate, args.seconds),
+                "snapshot_minimal_client": session_latency_minimal_client(port, args.rate,
+                                                                          args.seconds),
+                "batch_50x20": batch_throughput(url, 50, 5)}
+        finally:
+            process.terminate()
+            process.wait(timeout=30)
         row = results[name]
         print(f"{name}: snapshot median {row['snapshot']['median_ms']:.1f} ms, p99 "
-              f"{row['snapshot']['p99_ms']:.1f} ms over {row['snapshot']['requests']} requests "
-              f"at {args.rate:.0f}/s; batch {row['batch_50x20']['agent_horizons_per_s']:.0f} "
-              "agent-horizons/s")
-        time.sleep(0.5)
+              f"{row['snapshot']['p99_ms']:.1f} ms (httpx; minimal client "
+              f"{row['snapshot_minimal_client']['median_ms']:.1f} / "
+              f"{row['snapshot_minimal_client']['p99_ms']:.1f} ms) over "
+              f"{row['snapshot']['requests']} requests at {args.rate:.0f}/s; batch "
+              f"{row['batch_50x20']['agent_horizons_per_s']:.0f} agent-horizons/s")
     results["overhead_ratio_median"] = {
         name: results[name]["snapshot"]["median_ms"] / results["cv engine"]["snapshot"][
             "median_ms"] for name in ("sfmgnet", "sfmgnet-fast")}

@@ -7,14 +7,17 @@ import hmac
 import json
 import logging
 import time
+from collections.abc import Callable, Coroutine
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
+import orjson
 from fastapi import Body, Depends, FastAPI, Request, Response
 from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
+from fastapi.routing import APIRoute
 from fastapi_offline import FastAPIOffline
 from prometheus_client import (
     CONTENT_TYPE_LATEST,
@@ -59,7 +62,7 @@ from service.sessions import SessionStore
 from service.settings import Settings
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
-from sfmgnet.engine import Engine
+from sfmgnet.engine import Engine, allowed_cpus, set_thread_cpus
 
 logger = logging.getLogger("service")
 EXAMPLES = Path(__file__).parent / "examples"
@@ -170,6 +173,33 @@ class _EvictionCollector:
         yield family
 
 
+class _OrjsonRequest(Request):
+    """A request whose JSON body orjson parses (a 1000-agent batch: 4.8 ms instead of the
+    stdlib's 7.8). Bodies orjson refuses go to the stdlib parser, so NaN and Infinity literals
+    still reach validation, which names the field, and broken JSON gets FastAPI's usual 422."""
+
+    async def json(self) -> Any:
+        if not hasattr(self, "_json"):
+            body = await self.body()
+            try:
+                self._json = orjson.loads(body)
+            except orjson.JSONDecodeError:
+                self._json = json.loads(body)
+        return self._json
+
+
+class OrjsonRoute(APIRoute):
+    """Routes whose bodies are parsed by :class:`_OrjsonRequest`."""
+
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        handler = super().get_route_handler()
+
+        async def route(request: Request) -> Response:
+            return await handler(_OrjsonRequest(request.scope, request.receive))
+
+        return route
+
+
 def json_body(body: dict[str, Any]) -> Response:
     """A response body built as a dict (see :func:`service.inference.agents_out`) as JSON.
 
@@ -179,6 +209,26 @@ def json_body(body: dict[str, Any]) -> Response:
     which the routes' ``response_model`` still documents) and written by orjson.
     """
     return Response(inference.json_bytes(body), media_type="application/json")
+
+
+def pin_event_loop(engine_cpu: int, allowed: frozenset[int] | None) -> frozenset[int] | None:
+    """Move the calling thread (the event loop's) off ``engine_cpu``, and return the CPU set
+    for the engine's worker thread; None where the OS cannot pin threads.
+
+    Raises:
+        ValueError: ``engine_cpu`` is not one of ``allowed`` or leaves no other CPU.
+    """
+    if allowed is None:
+        logger.warning("engine_cpu=%d: this OS cannot pin threads; not pinned", engine_cpu)
+        return None
+    if engine_cpu not in allowed or len(allowed) < 2:
+        raise ValueError(f"engine_cpu {engine_cpu}: this process runs on CPUs "
+                         f"{sorted(allowed)}; it must be one of them and leave another for "
+                         "the event loop")
+    set_thread_cpus(allowed - {engine_cpu})
+    logger.info("engine worker on CPU %d, event loop on %s", engine_cpu,
+                sorted(allowed - {engine_cpu}))
+    return frozenset({engine_cpu})
 
 
 def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
@@ -223,6 +273,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if app.state.engine is None:
             app.state.engine = await run_in_threadpool(
                 Engine, settings.model_path, settings.ort_threads)
+        loop_cpus = allowed_cpus()  # the event loop's, restored at shutdown
+        if settings.engine_cpu is not None:
+            app.state.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
         grpc_server = None
         if settings.grpc_port is not None:
             from service.grpc_server import start_grpc
@@ -235,6 +288,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if app.state.batcher is not None:
             await run_in_threadpool(app.state.batcher.close)
             app.state.batcher = None
+        if app.state.engine_cpus is not None:
+            set_thread_cpus(loop_cpus)
+            app.state.engine_cpus = None
 
     app = FastAPIOffline(
         title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,
@@ -242,8 +298,10 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                     "force model with groups). Positions in metres in the client's ground-plane "
                     "frame, time in seconds; horizons of up to 12 steps of 0.4 s with the "
                     "per-force breakdown. Errors are RFC 9457 problem+json.")
+    app.router.route_class = OrjsonRoute
     app.state.engine, app.state.store, app.state.settings = engine, store, settings
     app.state.batcher = None
+    app.state.engine_cpus = None  # the engine worker's CPU set, when pinned
     app.add_exception_handler(Problem, handle_problem)
     app.add_exception_handler(RequestValidationError, handle_validation)
     app.add_exception_handler(StarletteHTTPException, handle_http)
@@ -274,20 +332,28 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         return ModelInfo(name="sfmgnet", version=str(engine.card.get("version", "")),
                          sha256=engine.sha256)
 
-    def goal_source(engine: Engine) -> str:
-        return str(engine.card.get("goal_source", DEFAULT_GOAL_SOURCE))
-
     def check_agent_count(count: int, field: str = "agents") -> None:
         if count > settings.max_agents:
             raise invalid(field, f"{count} agents, the limit is {settings.max_agents}")
 
-    async def run_engine(engine: Engine, scenes, mask):
-        """The engine's predictions, through the batcher: off the event loop, and sharing one
-        call with whatever other requests are waiting (service/batcher.py)."""
+    def engine_call(engine: Engine, scenes: list, mask: tuple[float, ...]) -> Any:
+        """The future of the engine's predictions of ``scenes``, queued now on the batcher:
+        off the event loop, sharing one call with whatever other requests are waiting
+        (service/batcher.py), while the caller goes on with other work."""
         batcher = app.state.batcher
         if batcher is None or batcher.engine is not engine:
-            batcher = app.state.batcher = EngineBatcher(engine, on_call=engine_call_done)
-        return await batcher.predict(scenes, mask)
+            batcher = app.state.batcher = EngineBatcher(engine, on_call=engine_call_done,
+                                                        cpus=app.state.engine_cpus)
+        return batcher.submit(scenes, mask)
+
+    def goal_source(engine: Engine) -> str:
+        return str(engine.card.get("goal_source", DEFAULT_GOAL_SOURCE))
+
+    def reads_imm_goals(engine: Engine) -> bool:
+        """Whether the graph's goal points come from the IMM tracker. If not (the shipped
+        graphs take the observed heading), its scenes need only the histories and the engine
+        runs while the tracker works."""
+        return goal_source(engine) == "imm"
 
     def scene_request(tracks: list[Track], now: float, body, estimate):
         """The ready tracks of ``tracks`` as a scene to build, or None if none is ready."""
@@ -307,9 +373,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     v1 = [Depends(authorized)]
 
-    def refuse_or_observe(session, body: SnapshotRequest) -> list[str]:
-        """Validate ``body`` against the session's state and apply its positions; a Problem
-        leaves the session untouched."""
+    def refusal(session, body: SnapshotRequest) -> tuple[list[str], np.ndarray]:
+        """Check ``body`` against the session's state, changing nothing: its agent ids and
+        positions, or a Problem."""
         if body.frame_id != session.frame_id:
             raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this session "
                           f"is in frame {session.frame_id!r}",
@@ -332,29 +398,59 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 if speed > MAX_SPEED_MPS:
                     raise invalid(f"agents[{i}].position", f"{speed:.3g} m/s since agent "
                                   f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
+        return ids, positions
+
+    def observe(session, body: SnapshotRequest, ids: list[str], positions: np.ndarray
+                ) -> None:
+        """Apply a checked snapshot; if the tracker refuses it (a Problem), nothing changed."""
         try:
             session.observe(body.timestamp, ids, positions)
         except ValueError as error:
             raise invalid("agents", str(error)) from error
         if body.obstacles is not None:
             session.obstacles = body.obstacles
-        return ids
 
-    async def predict_session(session, ids: list[str], body: SnapshotRequest,
-                              engine: Engine) -> dict[str, Any]:
-        tracks = [Track(i, np.array([h[0] for h in session.histories[i]]),
-                        np.array([h[1:] for h in session.histories[i]])) for i in ids]
+    def tracks_from(ids: list[str], histories: list[list[tuple[float, float, float]]]
+                    ) -> list[Track]:
+        tracks = []
+        for agent_id, history in zip(ids, histories, strict=True):
+            rows = np.array(history, dtype=np.float64)  # (T, 3): t [s], x, y [m]
+            tracks.append(Track(agent_id, rows[:, 0], rows[:, 1:]))
+        return tracks
+
+    async def observe_and_predict(session, body: SnapshotRequest, engine: Engine
+                                  ) -> dict[str, Any]:
+        """Apply ``body`` to ``session`` and predict its agents; a refused snapshot changes
+        nothing (its queued prediction, if any, is dropped).
+
+        The scene is built from the histories as they will be after this snapshot, so unless
+        the graph reads IMM goals the engine starts before the tracker takes the snapshot and
+        both run at once (the tracker's update and estimate are about a millisecond of a
+        20-agent snapshot)."""
+        ids, positions = refusal(session, body)
+        tracks = tracks_from(ids, session.histories_with(body.timestamp, ids, positions))
+        obstacles = body.obstacles if body.obstacles is not None else session.obstacles
+        scene_body = body.model_copy(update={"obstacles": obstacles})
+        mask = inference.module_mask(body.modules)
+
+        def queued(estimate: Any) -> Any:
+            scene = scenes_of([scene_request(tracks, body.timestamp, scene_body, estimate)],
+                              engine)[0]
+            return engine_call(engine, [] if scene is None else [scene], mask)
+
+        pending = None if reads_imm_goals(engine) else queued(None)
+        try:
+            observe(session, body, ids, positions)
+        except Problem:
+            if pending is not None:
+                pending.cancel()
+            raise
         estimate = session.tracker.estimate(ids)
-        scene_body = body.model_copy(update={"obstacles": session.obstacles})
-        scene = scenes_of([scene_request(tracks, body.timestamp, scene_body, estimate)],
-                          engine)[0]
-        prediction = None
-        if scene is not None:
-            prediction = (await run_engine(engine, [scene],
-                                           inference.module_mask(body.modules)))[0]
+        predictions = await (pending if pending is not None else queued(estimate))
         return inference.prediction_body(
             body.timestamp,
-            inference.agents_out(tracks, prediction, body.horizon_steps, estimate),
+            inference.agents_out(tracks, predictions[0] if predictions else None,
+                                 body.horizon_steps, estimate),
             model_info(engine), session_id=session.session_id, frame_id=body.frame_id)
 
     async def snapshot_shared(session_id: str, body: SnapshotRequest,
@@ -366,8 +462,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             if session is None:
                 session = store.new_session(session_id, body.frame_id,
                                             [tuple(d) for d in body.destinations])
-            ids = refuse_or_observe(session, body)
-            response = await predict_session(session, ids, body, engine)
+            response = await observe_and_predict(session, body, engine)
             if await store_call(store.save(session, version)):
                 return response
         raise Problem(503, "Session busy", f"session {session_id!r} changed under "
@@ -389,12 +484,11 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                                                [tuple(d) for d in body.destinations])
         async with session.lock:
             try:
-                ids = refuse_or_observe(session, body)
+                return json_body(await observe_and_predict(session, body, engine))
             except Problem:
                 if created:
                     store.discard(session_id)
                 raise
-            return json_body(await predict_session(session, ids, body, engine))
 
     async def find_session(session_id: str):
         if shared:
@@ -433,8 +527,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     def tracks_of(body: PredictRequest) -> tuple[list[Track], float]:
         check_agent_count(len(body.agents))
-        tracks = [Track(a.id, np.array([h[0] for h in a.history]),
-                        np.array([h[1:] for h in a.history])) for a in body.agents]
+        tracks = tracks_from([a.id for a in body.agents], [a.history for a in body.agents])
         now = body.timestamp if body.timestamp is not None else max(
             float(t.times_s[-1]) for t in tracks)
         return tracks, now
@@ -450,6 +543,36 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         except inference.SceneHistoryError as error:
             raise invalid(field_of(error.index), str(error)) from error
 
+    async def stateless_predictions(bodies: list[PredictRequest],
+                                    parsed: list[tuple[list[Track], float]], field_of: Any,
+                                    engine: Engine) -> tuple[list[Any], dict[int, Any]]:
+        """The goal estimates of stateless scenes, and the engine's prediction of each scene
+        with a ready track (by scene index): one engine call per module mask, running while
+        the tracker goes through the histories unless the graph reads IMM goals."""
+        histories = [tracks for tracks, _ in parsed]
+        reads_imm = reads_imm_goals(engine)
+        estimates = (estimates_of(bodies, histories, field_of) if reads_imm
+                     else [None] * len(bodies))
+        built = scenes_of([scene_request(tracks, now, body, estimate) for
+                           body, (tracks, now), estimate in
+                           zip(bodies, parsed, estimates, strict=True)], engine)
+        pending = []
+        for mask in {inference.module_mask(body.modules) for body in bodies}:
+            picked = [i for i, scene in enumerate(built) if scene is not None
+                      and inference.module_mask(bodies[i].modules) == mask]
+            pending.append((picked, engine_call(engine, [built[i] for i in picked], mask)))
+        if not reads_imm:
+            try:
+                estimates = estimates_of(bodies, histories, field_of)
+            except Problem:
+                for _, future in pending:
+                    future.cancel()
+                raise
+        predictions: dict[int, Any] = {}
+        for picked, future in pending:
+            predictions.update(zip(picked, await future, strict=True))
+        return estimates, predictions
+
     @app.post("/v1/predict", response_model=PredictionResponse, dependencies=v1,
               tags=["prediction"], summary="Stateless: each agent brings its own history")
     async def predict(body: Annotated[PredictRequest, Body(openapi_examples={
@@ -457,14 +580,11 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                     "value": _example("eth_predict.json")}})]) -> Response:
         engine = engine_of()
         tracks, now = tracks_of(body)
-        estimate = estimates_of([body], [tracks], lambda _: "agents")[0]
-        scene = scenes_of([scene_request(tracks, now, body, estimate)], engine)[0]
-        prediction = None
-        if scene is not None:
-            prediction = (await run_engine(engine, [scene],
-                                           inference.module_mask(body.modules)))[0]
+        estimates, predictions = await stateless_predictions(
+            [body], [(tracks, now)], lambda _: "agents", engine)
         return json_body(inference.prediction_body(
-            now, inference.agents_out(tracks, prediction, body.horizon_steps, estimate),
+            now, inference.agents_out(tracks, predictions.get(0), body.horizon_steps,
+                                      estimates[0]),
             model_info(engine), frame_id=body.frame_id))
 
     @app.post("/v1/batch", response_model=BatchResponse, dependencies=v1,
@@ -479,8 +599,6 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 for error in problem.errors:
                     error["field"] = f"scenes[{s}].{error['field']}"
                 raise
-        estimates = estimates_of(body.scenes, [tracks for tracks, _ in parsed],
-                                 lambda s: f"scenes[{s}].agents")
         for s, (scene_body, (tracks, _)) in enumerate(zip(body.scenes, parsed, strict=True)):
             ids = {t.id for t in tracks}
             for agent_id, future in (scene_body.future or {}).items():
@@ -490,23 +608,11 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                     raise invalid(f"scenes[{s}].future.{agent_id}",
                                   f"{len(future)} positions, expected horizon_steps = "
                                   f"{scene_body.horizon_steps}")
-        built = scenes_of([scene_request(tracks, now, scene_body, estimate) for
-                           scene_body, (tracks, now), estimate in
-                           zip(body.scenes, parsed, estimates, strict=True)], engine)
-        prepared = [(scene_body, tracks, now, estimate, scene) for
-                    scene_body, (tracks, now), estimate, scene in
-                    zip(body.scenes, parsed, estimates, built, strict=True)]
-        masks = {inference.module_mask(scene_body.modules) for scene_body in body.scenes}
-        # One engine call per module mask (normally one for the whole batch).
-        predictions: dict[int, Any] = {}
-        for mask in masks:
-            picked = [i for i, p in enumerate(prepared)
-                      if p[4] is not None and inference.module_mask(p[0].modules) == mask]
-            for i, result in zip(picked, await run_engine(
-                    engine, [prepared[i][4] for i in picked], mask), strict=True):
-                predictions[i] = result
+        estimates, predictions = await stateless_predictions(
+            body.scenes, parsed, lambda s: f"scenes[{s}].agents", engine)
         results, errors_ade, errors_fde = [], [], []
-        for i, (scene_body, tracks, now, estimate, _) in enumerate(prepared):
+        for i, (scene_body, (tracks, now), estimate) in enumerate(
+                zip(body.scenes, parsed, estimates, strict=True)):
             agents = inference.agents_out(tracks, predictions.get(i),
                                           scene_body.horizon_steps, estimate)
             for agent in agents:

@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from sfmgnet.engine import SceneInput, ScenePrediction
+from sfmgnet.engine import SceneInput, ScenePrediction, set_thread_cpus
 
 logger = logging.getLogger(__name__)
 
@@ -45,11 +45,14 @@ class EngineBatcher:
         engine: anything with ``predict(scenes, module_mask)`` (the ONNX engine).
         max_scenes: scenes per engine call at most (a batch larger than this still runs, alone).
         on_call: called after every engine call with (seconds, scenes, requests), for metrics.
+        cpus: the CPUs the worker thread runs on (None: any); see ``Settings.engine_cpu``.
     """
 
     def __init__(self, engine: Predictor, max_scenes: int = 1024,
-                 on_call: Callable[[float, int, int], None] | None = None) -> None:
+                 on_call: Callable[[float, int, int], None] | None = None,
+                 cpus: frozenset[int] | None = None) -> None:
         self.engine, self.max_scenes, self.on_call = engine, max_scenes, on_call
+        self.cpus = cpus
         self._queue: queue.SimpleQueue[_Request | None] = queue.SimpleQueue()
         self._closed = False
         self._thread = threading.Thread(target=self._work, name="engine-batcher", daemon=True)
@@ -62,14 +65,25 @@ class EngineBatcher:
         Raises:
             RuntimeError: the batcher was closed.
         """
+        return await self.submit(scenes, module_mask)
+
+    def submit(self, scenes: Sequence[SceneInput], module_mask: Sequence[float]
+               ) -> asyncio.Future:
+        """Queue ``scenes`` now and return the future of their predictions, so that the caller
+        can do other work while the engine runs (cancelling the future drops the result).
+
+        Raises:
+            RuntimeError: the batcher was closed.
+        """
         if self._closed:
             raise RuntimeError("the engine batcher is closed")
-        if not scenes:
-            return []
         loop = asyncio.get_running_loop()
         future = loop.create_future()
+        if not scenes:
+            future.set_result([])
+            return future
         self._queue.put(_Request(list(scenes), tuple(module_mask), future, loop))
-        return await future
+        return future
 
     def close(self) -> None:
         """Finish the requests already queued, then stop the worker."""
@@ -78,6 +92,7 @@ class EngineBatcher:
         self._thread.join()
 
     def _work(self) -> None:
+        set_thread_cpus(self.cpus)
         stopping = False
         while not stopping:
             first = self._queue.get()

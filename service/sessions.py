@@ -34,14 +34,20 @@ class Session:
     snapshots: int = 0
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
 
+    def histories_with(self, timestamp: float, ids: list[str], positions: np.ndarray
+                       ) -> list[list[tuple[float, float, float]]]:
+        """The history of each of ``ids`` as :meth:`observe` of these positions will leave it
+        (the last ``HISTORY_LIMIT`` observations); the session is not changed."""
+        return [[*self.histories.get(agent_id, ()), (timestamp, x, y)][-HISTORY_LIMIT:]
+                for agent_id, (x, y) in zip(ids, positions.tolist(), strict=True)]
+
     def observe(self, timestamp: float, ids: list[str], positions: np.ndarray) -> None:
         """Apply one snapshot's positions. The tracker checks everything first and changes
         nothing if it refuses (ValueError), so neither does this."""
         self.tracker.update(ids, positions, timestamp)
-        for agent_id, (x, y) in zip(ids, positions.tolist(), strict=True):
-            history = self.histories.setdefault(agent_id, [])
-            history.append((timestamp, x, y))
-            del history[:-HISTORY_LIMIT]
+        for agent_id, history in zip(ids, self.histories_with(timestamp, ids, positions),
+                                     strict=True):
+            self.histories[agent_id] = history
         # Tracks the tracker forgot (unseen for forget_after_s) lose their history too.
         tracked = set(self.tracker.ids)
         for agent_id in [k for k in self.histories if k not in tracked]:

@@ -37,6 +37,10 @@ class Settings:
         ort_threads: ONNX Runtime intra-op threads.
         session_store: "memory" (one process) or a Redis URL shared by several processes.
         grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address.
+        engine_cpu: run the engine's worker thread on this CPU only and the event loop on the
+            others, so the engine keeps a core and its cache to itself (a 20-agent snapshot
+            took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning.
+            ``sfmgnet serve`` picks the last CPU when it runs one worker on two or more.
     """
 
     model_path: Path = Path("models/sfmgnet.onnx")
@@ -49,6 +53,7 @@ class Settings:
     session_store: str = "memory"
     grpc_port: int | None = None
     grpc_host: str = "127.0.0.1"
+    engine_cpu: int | None = None
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
@@ -61,6 +66,8 @@ class Settings:
             "api_keys": read_api_keys(None),
             "ort_threads": _env_int("SFMGNET_ORT_THREADS", 1),
             "session_store": os.environ.get("SFMGNET_SESSION_STORE", "memory"),
+            "engine_cpu": (None if os.environ.get("SFMGNET_ENGINE_CPU", "") == ""
+                           else int(os.environ["SFMGNET_ENGINE_CPU"])),
         }
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)  # type: ignore[arg-type]

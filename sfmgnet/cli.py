@@ -10,6 +10,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from sfmgnet import __version__
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
@@ -444,6 +445,40 @@ def cmd_export(args: argparse.Namespace) -> None:
                            f"{args.tolerance:.0e}")
 
 
+def uvicorn_options(host: str, port: int) -> dict[str, Any]:
+    """How ``sfmgnet serve`` runs uvicorn (also what the service benchmark starts).
+
+    Idle keep-alive connections are kept 75 s (nginx's default), longer than clients' pools
+    keep them (httpx: 5 s): with uvicorn's 5 s the two timers race, and a client reusing a
+    connection the server is closing gets a ReadError (kserve/kserve#5446)."""
+    return {"host": host, "port": port, "log_level": "info", "timeout_graceful_shutdown": 10,
+            "timeout_keep_alive": 75}
+
+
+def engine_cpu_of(option: str) -> int | None:
+    """``--engine-cpu`` of one serving process: 'auto' is the last CPU this process may use if
+    it has two or more (the event loop keeps the others), 'none' is no pinning.
+
+    Raises:
+        CommandError: not 'auto', 'none' or one of this process's CPUs leaving another free.
+    """
+    from sfmgnet.engine import allowed_cpus
+
+    allowed = allowed_cpus()
+    if option == "none" or (option == "auto" and (allowed is None or len(allowed) < 2)):
+        return None
+    if option == "auto":
+        return max(allowed)  # type: ignore[arg-type]
+    try:
+        cpu = int(option)
+    except ValueError:
+        raise CommandError(f"--engine-cpu: {option!r}; 'auto', 'none' or a CPU number") from None
+    if allowed is not None and (cpu not in allowed or len(allowed) < 2):
+        raise CommandError(f"--engine-cpu: {cpu}; this process runs on CPUs {sorted(allowed)}, "
+                           "and the event loop needs one of the others")
+    return cpu
+
+
 def cmd_serve(args: argparse.Namespace) -> None:
     """Serve the exported model over HTTP (the only place the library starts the service)."""
     import uvicorn
@@ -469,14 +504,13 @@ def cmd_serve(args: argparse.Namespace) -> None:
         raise CommandError(f"--api-keys-file: {error}") from error
     if keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
-    # Idle keep-alive connections are kept 75 s (nginx's default), longer than clients' pools
-    # keep them (httpx: 5 s): with uvicorn's 5 s the two timers race, and a client reusing a
-    # connection the server is closing gets a ReadError (kserve/kserve#5446).
-    common = {"host": args.host, "port": args.port, "log_level": "info",
-              "timeout_graceful_shutdown": 10, "timeout_keep_alive": 75}
+    common = uvicorn_options(args.host, args.port)
     if args.workers > 1 and args.grpc_port is not None:
         raise CommandError("--grpc-port: gRPC is served by one process (run one replica per "
                            "port on the shared Redis store instead of --workers)")
+    if args.workers > 1 and args.engine_cpu not in ("auto", "none"):
+        raise CommandError("--engine-cpu: several workers would share the one CPU; leave it "
+                           "'auto' (no pinning with --workers)")
     if args.workers > 1:
         # Each worker builds its app from the environment.
         os.environ.update({"SFMGNET_MODEL": str(args.model),
@@ -486,7 +520,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
         return
     settings = Settings.from_env(model_path=args.model, api_keys=keys,
                                  session_store=args.session_store, grpc_port=args.grpc_port,
-                                 grpc_host=args.host)
+                                 grpc_host=args.host,
+                                 engine_cpu=engine_cpu_of(args.engine_cpu))
     uvicorn.run(create_app(settings), **common)
 
 
@@ -715,6 +750,10 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--session-store", default="memory",
                        help="'memory' (one process) or a Redis URL shared by every worker and "
                             "replica, e.g. redis://127.0.0.1:6379/0")
+    serve.add_argument("--engine-cpu", default="auto",
+                       help="run the engine's worker thread on this CPU and the event loop on "
+                            "the others: 'auto' (the last CPU, with one worker on two or more "
+                            "CPUs), 'none', or a CPU number")
     serve.set_defaults(handler=cmd_serve)
 
     replay_cmd = commands.add_parser(

@@ -137,6 +137,18 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
     return batch
 
 
+def allowed_cpus() -> frozenset[int] | None:
+    """The CPUs the calling thread may run on (None where the OS does not say: not Linux)."""
+    return frozenset(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+
+
+def set_thread_cpus(cpus: frozenset[int] | None) -> None:
+    """Let the calling thread (only it, on Linux) run on ``cpus``; None or no OS support:
+    nothing changes."""
+    if cpus and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, cpus)
+
+
 class Engine:
     """One ONNX Runtime session over the exported rollout.
 
@@ -184,7 +196,12 @@ class Engine:
         self.model_path, self.sha256, self.threads = model_path, digest, threads
         self.max_batch_agents = max_batch_agents
         self.parallel_calls = max(1, parallel_calls or min(4, os.cpu_count() or 1))
-        self._pool = (ThreadPoolExecutor(self.parallel_calls, thread_name_prefix="engine")
+        # The pool's threads run on every CPU this process had when the engine was made, even
+        # if the thread that first hands them work was later pinned to one (service: the
+        # engine worker); a new thread inherits its creator's CPU affinity on Linux.
+        self._pool = (ThreadPoolExecutor(self.parallel_calls, thread_name_prefix="engine",
+                                         initializer=set_thread_cpus,
+                                         initargs=(allowed_cpus(),))
                       if self.parallel_calls > 1 else None)
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
         self.ready = False

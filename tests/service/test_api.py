@@ -154,6 +154,33 @@ def test_a_refused_snapshot_leaves_the_session_exactly_as_it_was(client, snapsho
                        json=moved(snapshot_body, dt=0.8)).status_code == 200
 
 
+def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snapshot_body,
+                                                                    monkeypatch):
+    """The shipped graphs read no IMM goal, so a snapshot's scene goes to the engine before the
+    tracker takes it; if the tracker then refuses it, nothing of it stays."""
+    from sfmgnet.goals.tracker import GoalTracker
+
+    assert client.app.state.engine.card["goal_source"] != "imm"
+    client.post("/v1/sessions/t/snapshots", json=snapshot_body)
+    client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body))
+    before = client.get("/v1/sessions/t").json()
+    original = GoalTracker.update
+
+    def refuse(self, *args, **kwargs):
+        raise ValueError("refused by the test's tracker")
+
+    monkeypatch.setattr(GoalTracker, "update", refuse)
+    refused = client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body, dt=0.8))
+    assert refused.status_code == 422
+    assert refused.json()["errors"] == [{"field": "agents",
+                                         "reason": "refused by the test's tracker"}]
+    monkeypatch.setattr(GoalTracker, "update", original)
+    assert client.get("/v1/sessions/t").json() == before
+    later = client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body, dt=0.8))
+    assert later.status_code == 200
+    assert {a["status"] for a in later.json()["agents"]} == {"predicted"}
+
+
 def test_limits(make_client, snapshot_body):
     client = make_client(max_agents=3, max_body_bytes=2000)
     response = client.post("/v1/sessions/s/snapshots", json=snapshot_body)
