@@ -46,6 +46,14 @@ ABLATIONS: Final = {
 _MIN_SPEED_MPS = 0.05
 
 
+def sigmoid(x: Tensor) -> Tensor:
+    """The logistic function as (1 + tanh(x / 2)) / 2: ONNX Runtime's double Sigmoid kernel
+    takes twice as long an element as its Tanh (13 against 6 ns here), which made the three
+    sigmoid layers 12% of a batched rollout; the form saturates like the logistic, gradients
+    included."""
+    return 0.5 * (1.0 + torch.tanh(0.5 * x))
+
+
 def softplus(x: Tensor) -> Tensor:
     """log(1 + eˣ), written out: ONNX Runtime has no double Softplus kernel, and the exported
     graph runs in double (the rates it is used for stay far below exp's overflow)."""
@@ -76,7 +84,7 @@ class GoalModule(nn.Module):
         # learned as a prior that pulls real walkers towards it.
         mean_speed = f.speeds.mean(dim=-1, keepdim=True)
         profile = f.speeds / mean_speed.clamp_min(_MIN_SPEED_MPS)
-        desired_speed = mean_speed * self.speed_out(torch.sigmoid(self.speed_hidden(profile)))
+        desired_speed = mean_speed * self.speed_out(sigmoid(self.speed_hidden(profile)))
         desired_velocity = desired_speed * f.goal_direction
         # The velocity sub-network's first layer on Δp flattened over (step, x/y), written as
         # Δx W_x + Δy W_y: two plain matmuls, where a flatten would cost the exported graph
@@ -120,7 +128,7 @@ class ObstacleModule(nn.Module):
         eta = f.obstacle_direction
         hidden = (torch.matmul(decay, weight[0::2]) * eta[..., 0:1]
                   + torch.matmul(decay, weight[1::2]) * eta[..., 1:2] + self.hidden.bias)
-        force = self.out(torch.sigmoid(hidden))
+        force = self.out(sigmoid(hidden))
         return torch.where(f.has_obstacle.unsqueeze(-1), force, 0.0)
 
 
@@ -147,34 +155,40 @@ class PedestrianModule(nn.Module):
         self.w_out = nn.Parameter(torch.randn(slots, hidden) * (1.0 / hidden) ** 0.5)
         self.combine = nn.Parameter(torch.ones(slots))
 
-    def _slot_forces(self, f: AgentFeatures) -> Tensor:
-        """(S, A, 2, K): the force of each neighbour slot, coordinates before slots (the
-        layout whose elementwise ops ONNX Runtime runs fastest); zero for empty slots."""
-        eta = f.neighbour_direction.transpose(-1, -2)  # (S, A, 2, K)
-        anisotropy = (eta * f.goal_direction.unsqueeze(-1)).sum(-2)  # η·e, (S, A, K)
-        # Slot-major layout (K, S, A, ·): slot k's weights then act on one (S·A)-row matrix per
-        # slot, nine small GEMMs instead of one per agent and slot.
-        d = f.neighbour_distance.permute(2, 0, 1).unsqueeze(-1)  # (K, S, A, 1)
-        rate_1 = softplus(self.decay_1)[:, None, None, :]  # (K, 1, 1, W)
-        rate_2 = softplus(self.decay_2)[:, None, None, :]
-        decay_1 = torch.exp(-rate_1 * d)  # (K, S, A, W)
-        decay_2 = torch.exp(-rate_2 * d) * anisotropy.permute(2, 0, 1).unsqueeze(-1)
-        h = torch.relu(torch.matmul(decay_1, self.w_1[:, None])) + torch.relu(
-            torch.matmul(decay_2, self.w_2[:, None]))  # (K, S, A, H)
-        magnitude = (h * self.w_out[:, None, None, :]).sum(-1)  # (K, S, A)
-        force = magnitude.permute(1, 2, 0).unsqueeze(2) * eta
-        return torch.where(f.neighbour_valid.unsqueeze(2), force, 0.0)
+    def _slot_magnitudes(self, f: AgentFeatures, weights_out: Tensor) -> Tensor:
+        """(S, A, K): each slot's force magnitude along η, with output weights ``weights_out``
+        (K, H).
+
+        Laid out slot-major with the agents last, (K, ·, S·A): slot k's weights then act on
+        one matrix of every agent (one GEMM per slot, where a (K, S, A, ·) layout cost one per
+        slot and scene), the decays exp(−r d) are outer products r dᵀ (matmuls too), and every
+        elementwise op runs along rows of S·A values (ONNX Runtime broadcast a (·, W) by
+        (·, 1) product in runs of W, several times slower).
+        """
+        anisotropy = (f.neighbour_direction * f.goal_direction.unsqueeze(2)).sum(-1)  # η·e
+        slot_major = f.neighbour_distance.permute(2, 0, 1)  # (K, S, A)
+        distance = slot_major.reshape(self.slots, 1, -1)  # (K, 1, S·A)
+        anisotropy = anisotropy.permute(2, 0, 1).reshape(self.slots, 1, -1)
+        decay_1 = torch.exp(torch.matmul(-softplus(self.decay_1).unsqueeze(-1), distance))
+        decay_2 = torch.exp(torch.matmul(-softplus(self.decay_2).unsqueeze(-1), distance))
+        h = (torch.relu(torch.matmul(self.w_1.transpose(1, 2), decay_1))
+             + torch.relu(torch.matmul(self.w_2.transpose(1, 2), decay_2 * anisotropy)))
+        magnitude = torch.matmul(weights_out.unsqueeze(1), h)  # (K, 1, S·A)
+        return magnitude.reshape_as(slot_major).permute(1, 2, 0)
 
     def per_neighbour(self, f: AgentFeatures) -> Tensor:
-        """(S, A, K, 2): the force each neighbour slot exerts (zero for empty slots)."""
-        return self._slot_forces(f).transpose(-1, -2)
+        """(S, A, K, 2): the force each neighbour slot exerts. An empty slot's η is zero (see
+        ``neighbour_slots``), so its force is exactly zero."""
+        return self._slot_magnitudes(f, self.w_out).unsqueeze(-1) * f.neighbour_direction
 
     def combined(self, per_neighbour: Tensor) -> Tensor:
         """The net3 combiner: Σ_k c_k f_k with one weight c_k per slot (no bias)."""
         return (per_neighbour * self.combine[:, None]).sum(dim=2)
 
     def forward(self, f: AgentFeatures) -> Tensor:
-        return (self._slot_forces(f) * self.combine).sum(dim=-1)
+        # Σ_k c_k m_k η_k, with c_k folded into the output weights.
+        magnitude = self._slot_magnitudes(f, self.w_out * self.combine[:, None])
+        return (magnitude.unsqueeze(-1) * f.neighbour_direction).sum(dim=2)
 
 
 class GroupModule(nn.Module):
@@ -195,7 +209,7 @@ class GroupModule(nn.Module):
 
     def forward(self, f: AgentFeatures) -> Tensor:
         gaze = self.gaze_out(torch.relu(self.gaze_in(f.group_theta.unsqueeze(-1))))
-        attraction = self.attraction_out(torch.sigmoid(self.attraction_in(
+        attraction = self.attraction_out(sigmoid(self.attraction_in(
             f.centroid_gap.unsqueeze(-1))))
         force = gaze * f.desired_velocity + attraction * f.centroid_direction
         return torch.where(f.in_group.unsqueeze(-1), force, 0.0)
@@ -237,6 +251,12 @@ class SFMGNet(nn.Module):
 
     def forward(self, f: AgentFeatures, module_mask: Tensor) -> Tensor:
         modules = self.forces(f, module_mask)
-        total = self.recombination(modules.sum(dim=2))
+        # Σ over the four modules, added one by one: ONNX Runtime's ReduceSum over this middle
+        # axis (or a matmul with ones, batched over every agent) took 0.2 ms of each
+        # evaluation of a 1000-agent batch, four slices and three adds a tenth of that.
+        force_sum = modules[:, :, 0]
+        for k in range(1, len(MODULES)):
+            force_sum = force_sum + modules[:, :, k]
+        total = self.recombination(force_sum)
         total = torch.where(f.agent_mask.unsqueeze(-1), total, 0.0)
         return torch.cat([modules, total.unsqueeze(2)], dim=2)
