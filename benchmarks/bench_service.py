@@ -20,6 +20,7 @@ import json
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -73,7 +74,8 @@ def start_server(args: list[str], port: int) -> subprocess.Popen:
     one), once it answers /readyz."""
     command = ([sys.executable, "-m", "sfmgnet.cli", "serve", "--port", str(port), *args]
                if args else [sys.executable, __file__, "--serve-cv", str(port)])
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
+    process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 120
     while True:
         try:
@@ -83,7 +85,8 @@ def start_server(args: list[str], port: int) -> subprocess.Popen:
             pass
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise RuntimeError(f"server {command} did not start")
+            log.seek(0)
+            raise RuntimeError(f"server {command} did not start:\n{log.read().decode()[-3000:]}")
         time.sleep(0.3)
 
 

@@ -277,20 +277,22 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if settings.engine_cpu is not None:
             app.state.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
         grpc_server = None
-        if settings.grpc_port is not None:
-            from service.grpc_server import start_grpc
+        try:
+            if settings.grpc_port is not None:
+                from service.grpc_server import start_grpc
 
-            grpc_server = await start_grpc(app, settings.grpc_host, settings.grpc_port)
-            logger.info("gRPC on %s:%d", settings.grpc_host, settings.grpc_port)
-        yield
-        if grpc_server is not None:
-            await grpc_server.stop(grace=5)
-        if app.state.batcher is not None:
-            await run_in_threadpool(app.state.batcher.close)
-            app.state.batcher = None
-        if app.state.engine_cpus is not None:
-            set_thread_cpus(loop_cpus)
-            app.state.engine_cpus = None
+                grpc_server = await start_grpc(app, settings.grpc_host, settings.grpc_port)
+                logger.info("gRPC on %s:%d", settings.grpc_host, settings.grpc_port)
+            yield
+        finally:
+            if grpc_server is not None:
+                await grpc_server.stop(grace=5)
+            if app.state.batcher is not None:
+                await run_in_threadpool(app.state.batcher.close)
+                app.state.batcher = None
+            if app.state.engine_cpus is not None:
+                set_thread_cpus(loop_cpus)
+                app.state.engine_cpus = None
 
     app = FastAPIOffline(
         title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,
@@ -441,12 +443,13 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         pending = None if reads_imm_goals(engine) else queued(None)
         try:
             observe(session, body, ids, positions)
-        except Problem:
-            if pending is not None:
-                pending.cancel()
-            raise
-        estimate = session.tracker.estimate(ids)
-        predictions = await (pending if pending is not None else queued(estimate))
+            estimate = session.tracker.estimate(ids)
+            if pending is None:
+                pending = queued(estimate)
+            predictions = await pending
+        finally:
+            if pending is not None:  # a refusal or an error: drop what nobody will read
+                pending.cancel()  # (nothing once it is done)
         return inference.prediction_body(
             body.timestamp,
             inference.agents_out(tracks, predictions[0] if predictions else None,
@@ -556,21 +559,20 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         built = scenes_of([scene_request(tracks, now, body, estimate) for
                            body, (tracks, now), estimate in
                            zip(bodies, parsed, estimates, strict=True)], engine)
-        pending = []
-        for mask in {inference.module_mask(body.modules) for body in bodies}:
-            picked = [i for i, scene in enumerate(built) if scene is not None
-                      and inference.module_mask(bodies[i].modules) == mask]
-            pending.append((picked, engine_call(engine, [built[i] for i in picked], mask)))
-        if not reads_imm:
-            try:
-                estimates = estimates_of(bodies, histories, field_of)
-            except Problem:
-                for _, future in pending:
-                    future.cancel()
-                raise
+        pending: list[tuple[list[int], Any]] = []
         predictions: dict[int, Any] = {}
-        for picked, future in pending:
-            predictions.update(zip(picked, await future, strict=True))
+        try:
+            for mask in {inference.module_mask(body.modules) for body in bodies}:
+                picked = [i for i, scene in enumerate(built) if scene is not None
+                          and inference.module_mask(bodies[i].modules) == mask]
+                pending.append((picked, engine_call(engine, [built[i] for i in picked], mask)))
+            if not reads_imm:
+                estimates = estimates_of(bodies, histories, field_of)
+            for picked, future in pending:
+                predictions.update(zip(picked, await future, strict=True))
+        finally:
+            for _, future in pending:  # a refusal or an error: drop what nobody will read
+                future.cancel()
         return estimates, predictions
 
     @app.post("/v1/predict", response_model=PredictionResponse, dependencies=v1,

@@ -116,6 +116,12 @@ class EngineBatcher:
                 self._run(mask, requests)
 
     def _run(self, mask: tuple[float, ...], requests: list[_Request]) -> None:
+        # Requests cancelled while queued (refused after their scenes were queued, or the client
+        # went away) are not run. Read off the loop's thread, the flag may lag: at worst a
+        # cancelled request still runs and its result is dropped in _settle.
+        requests = [request for request in requests if not request.future.cancelled()]
+        if not requests:
+            return
         scenes = [scene for request in requests for scene in request.scenes]
         started = time.perf_counter()
         try:

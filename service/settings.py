@@ -6,10 +6,43 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from sfmgnet.engine import allowed_cpus
+
 
 def _env_int(name: str, default: int) -> int:
     value = os.environ.get(name)
     return default if value in (None, "") else int(value)
+
+
+def parse_engine_cpu(option: str) -> int | None:
+    """The engine worker's CPU for ``option``: 'auto' is the last CPU this process may use if
+    it has two or more (the event loop keeps the others), 'none' (or empty) no pinning, or a
+    CPU number.
+
+    Raises:
+        ValueError: anything else, or a CPU this process may not use or that leaves no other.
+    """
+    allowed = allowed_cpus()
+    option = option.strip().lower()
+    if option in ("", "none") or (option == "auto" and (allowed is None or len(allowed) < 2)):
+        return None
+    if option == "auto":
+        return max(allowed)  # type: ignore[arg-type]
+    try:
+        cpu = int(option)
+    except ValueError:
+        raise ValueError(f"{option!r}; 'auto', 'none' or a CPU number") from None
+    if allowed is not None and (cpu not in allowed or len(allowed) < 2):
+        raise ValueError(f"{cpu}; this process runs on CPUs {sorted(allowed)}, and the event "
+                         "loop needs one of the others")
+    return cpu
+
+
+def _env_engine_cpu() -> int | None:
+    try:
+        return parse_engine_cpu(os.environ.get("SFMGNET_ENGINE_CPU", "none"))
+    except ValueError as error:
+        raise ValueError(f"SFMGNET_ENGINE_CPU: {error}") from None
 
 
 def read_api_keys(path: Path | None) -> tuple[str, ...]:
@@ -40,7 +73,9 @@ class Settings:
         engine_cpu: run the engine's worker thread on this CPU only and the event loop on the
             others, so the engine keeps a core and its cache to itself (a 20-agent snapshot
             took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning.
-            ``sfmgnet serve`` picks the last CPU when it runs one worker on two or more.
+            ``sfmgnet serve --engine-cpu`` (default 'auto': the last CPU when it runs one worker
+            on two or more) wins over ``SFMGNET_ENGINE_CPU`` (default 'none'), which
+            ``uvicorn --factory service.app:app_from_env`` reads.
     """
 
     model_path: Path = Path("models/sfmgnet.onnx")
@@ -66,8 +101,7 @@ class Settings:
             "api_keys": read_api_keys(None),
             "ort_threads": _env_int("SFMGNET_ORT_THREADS", 1),
             "session_store": os.environ.get("SFMGNET_SESSION_STORE", "memory"),
-            "engine_cpu": (None if os.environ.get("SFMGNET_ENGINE_CPU", "") == ""
-                           else int(os.environ["SFMGNET_ENGINE_CPU"])),
+            "engine_cpu": _env_engine_cpu(),
         }
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)  # type: ignore[arg-type]

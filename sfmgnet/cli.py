@@ -4,6 +4,7 @@ works in a serving install without torch."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import sys
@@ -456,27 +457,17 @@ def uvicorn_options(host: str, port: int) -> dict[str, Any]:
 
 
 def engine_cpu_of(option: str) -> int | None:
-    """``--engine-cpu`` of one serving process: 'auto' is the last CPU this process may use if
-    it has two or more (the event loop keeps the others), 'none' is no pinning.
+    """``--engine-cpu`` of one serving process (:func:`service.settings.parse_engine_cpu`).
 
     Raises:
         CommandError: not 'auto', 'none' or one of this process's CPUs leaving another free.
     """
-    from sfmgnet.engine import allowed_cpus
+    from service.settings import parse_engine_cpu
 
-    allowed = allowed_cpus()
-    if option == "none" or (option == "auto" and (allowed is None or len(allowed) < 2)):
-        return None
-    if option == "auto":
-        return max(allowed)  # type: ignore[arg-type]
     try:
-        cpu = int(option)
-    except ValueError:
-        raise CommandError(f"--engine-cpu: {option!r}; 'auto', 'none' or a CPU number") from None
-    if allowed is not None and (cpu not in allowed or len(allowed) < 2):
-        raise CommandError(f"--engine-cpu: {cpu}; this process runs on CPUs {sorted(allowed)}, "
-                           "and the event loop needs one of the others")
-    return cpu
+        return parse_engine_cpu(option)
+    except ValueError as error:
+        raise CommandError(f"--engine-cpu: {error}") from None
 
 
 def cmd_serve(args: argparse.Namespace) -> None:
@@ -512,16 +503,21 @@ def cmd_serve(args: argparse.Namespace) -> None:
         raise CommandError("--engine-cpu: several workers would share the one CPU; leave it "
                            "'auto' (no pinning with --workers)")
     if args.workers > 1:
-        # Each worker builds its app from the environment.
+        # Each worker builds its app from the environment; none pins (they would share a CPU).
         os.environ.update({"SFMGNET_MODEL": str(args.model),
                            "SFMGNET_SESSION_STORE": args.session_store,
-                           "SFMGNET_API_KEYS": ",".join(keys)})
+                           "SFMGNET_API_KEYS": ",".join(keys),
+                           "SFMGNET_ENGINE_CPU": "none"})
         uvicorn.run("service.app:app_from_env", factory=True, workers=args.workers, **common)
         return
-    settings = Settings.from_env(model_path=args.model, api_keys=keys,
-                                 session_store=args.session_store, grpc_port=args.grpc_port,
-                                 grpc_host=args.host,
-                                 engine_cpu=engine_cpu_of(args.engine_cpu))
+    engine_cpu = engine_cpu_of(args.engine_cpu)  # the flag wins over SFMGNET_ENGINE_CPU
+    try:
+        settings = Settings.from_env(model_path=args.model, api_keys=keys,
+                                     session_store=args.session_store, grpc_port=args.grpc_port,
+                                     grpc_host=args.host)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    settings = dataclasses.replace(settings, engine_cpu=engine_cpu)
     uvicorn.run(create_app(settings), **common)
 
 

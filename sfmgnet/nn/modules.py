@@ -49,8 +49,8 @@ _MIN_SPEED_MPS = 0.05
 def sigmoid(x: Tensor) -> Tensor:
     """The logistic function as (1 + tanh(x / 2)) / 2: ONNX Runtime's double Sigmoid kernel
     takes twice as long an element as its Tanh (13 against 6 ns here), which made the three
-    sigmoid layers 12% of a batched rollout; the form saturates like the logistic, gradients
-    included."""
+    sigmoid layers 12% of a batched rollout. Bounded in [0, 1] with no overflow; in float32 it
+    is exactly 0 (gradient too) below x ≈ −17, where the logistic is 4e-8."""
     return 0.5 * (1.0 + torch.tanh(0.5 * x))
 
 

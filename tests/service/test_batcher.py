@@ -103,3 +103,34 @@ def test_close_finishes_what_is_queued(engine):
     batcher.close()
     with pytest.raises(RuntimeError, match="closed"):
         asyncio.run(one())
+
+
+def test_a_request_cancelled_while_queued_is_not_run(engine):
+    counting = CountingEngine(engine)
+    batcher = EngineBatcher(counting)
+    seen: list[int] = []
+    original = counting.predict
+
+    def recording(scenes_, mask):
+        seen.append(len(scenes_))
+        return original(scenes_, mask)
+
+    counting.predict = recording  # type: ignore[method-assign]
+
+    async def run() -> list[ScenePrediction]:
+        counting.gate.clear()  # the worker waits inside its first call
+        first = batcher.submit(scenes(2, 1), (1.0,) * 4)
+        await asyncio.sleep(0.2)
+        dropped = batcher.submit(scenes(3, 2), (1.0,) * 4)
+        kept = batcher.submit(scenes(4, 3), (1.0,) * 4)
+        dropped.cancel()
+        counting.gate.set()
+        await first
+        return await kept
+
+    try:
+        kept = asyncio.run(run())
+    finally:
+        batcher.close()
+    assert len(kept) == 4
+    assert seen == [2, 4]  # the cancelled request's 3 scenes never reached the engine

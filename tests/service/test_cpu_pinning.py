@@ -98,3 +98,29 @@ def test_engine_cpu_option(capsys):
     assert main(["serve", "--workers", "2", "--session-store", "redis://127.0.0.1:1/0",
                  "--engine-cpu", "1"]) == 1
     assert "several workers would share the one CPU" in capsys.readouterr().err
+
+
+def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
+    import uvicorn
+
+    from service.settings import Settings
+
+    started: list[tuple[Any, dict]] = []
+    monkeypatch.setattr(uvicorn, "run", lambda app, **options: started.append((app, options)))
+    # `serve --workers` writes these for its workers: set to their defaults, so that the
+    # test's end restores them.
+    for name, default in (("SFMGNET_MODEL", "models/sfmgnet.onnx"),
+                          ("SFMGNET_SESSION_STORE", "memory"), ("SFMGNET_API_KEYS", "")):
+        monkeypatch.setenv(name, os.environ.get(name, default))
+    monkeypatch.setenv("SFMGNET_ENGINE_CPU", str(min(ALLOWED)))
+    assert Settings.from_env().engine_cpu == min(ALLOWED)
+    assert main(["serve", "--engine-cpu", "none"]) == 0
+    assert started[-1][0].state.settings.engine_cpu is None
+    assert main(["serve"]) == 0  # auto
+    assert started[-1][0].state.settings.engine_cpu == max(ALLOWED)
+    assert main(["serve", "--workers", "2", "--session-store", "redis://127.0.0.1:1/0"]) == 0
+    assert started[-1][0] == "service.app:app_from_env"
+    assert os.environ["SFMGNET_ENGINE_CPU"] == "none"  # what every worker reads
+    monkeypatch.setenv("SFMGNET_ENGINE_CPU", "fast")
+    with pytest.raises(ValueError, match="SFMGNET_ENGINE_CPU: 'fast'; 'auto', 'none' or a CPU"):
+        Settings.from_env()
