@@ -362,8 +362,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         rows = [i for i, t in enumerate(tracks) if t.ready]
         if not rows:
             return None
-        sub = None if estimate is None else type(estimate)(
-            *(getattr(estimate, f)[rows] for f in estimate.__dataclass_fields__))
+        sub = None if estimate is None else estimate.take(rows)
         return inference.SceneRequest([tracks[i] for i in rows], now, body.groups,
                                       body.obstacles, sub)
 
@@ -612,6 +611,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                                   f"{scene_body.horizon_steps}")
         estimates, predictions = await stateless_predictions(
             body.scenes, parsed, lambda s: f"scenes[{s}].agents", engine)
+        model = model_info(engine)
         results, errors_ade, errors_fde = [], [], []
         for i, (scene_body, (tracks, now), estimate) in enumerate(
                 zip(body.scenes, parsed, estimates, strict=True)):
@@ -625,7 +625,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 agent["ade_m"], agent["fde_m"] = float(distance.mean()), float(distance[-1])
                 errors_ade.append(agent["ade_m"])
                 errors_fde.append(agent["fde_m"])
-            results.append(inference.prediction_body(now, agents, model_info(engine),
+            results.append(inference.prediction_body(now, agents, model,
                                                      frame_id=scene_body.frame_id))
         metrics = {"ade": float(np.mean(errors_ade)) if errors_ade else None,
                    "fde": float(np.mean(errors_fde)) if errors_fde else None,

@@ -121,9 +121,7 @@ def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
     """:func:`goals_out` of one row, as the model."""
     if estimate is None:
         return None
-    one = type(estimate)(*(getattr(estimate, f)[row:row + 1]
-                           for f in estimate.__dataclass_fields__))
-    goal = goals_out(one, 1)[0]
+    goal = goals_out(estimate.take(slice(row, row + 1)), 1)[0]
     return None if goal is None else GoalOut(**goal)
 
 
@@ -274,5 +272,11 @@ def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[f
         observed = np.unique(scene_of[seen]).tolist()
         tracker.forget(t, among=[k for s in observed for k in keys[s]],
                        after_s=config.forget_after_s)
-    return [tracker.estimate(keys[s]) if all(k in tracker for k in keys[s]) else None
-            for s in members]
+    # One estimate of every scene whose tracks all survived, then each scene's rows of it.
+    complete = [s for s in members if all(k in tracker for k in keys[s])]
+    everything = tracker.estimate([k for s in complete for k in keys[s]])
+    rows, start = {}, 0
+    for s in complete:
+        rows[s] = slice(start, start + len(keys[s]))
+        start += len(keys[s])
+    return [everything.take(rows[s]) if s in rows else None for s in members]

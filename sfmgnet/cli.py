@@ -499,7 +499,7 @@ def cmd_serve(args: argparse.Namespace) -> None:
     if args.workers > 1 and args.grpc_port is not None:
         raise CommandError("--grpc-port: gRPC is served by one process (run one replica per "
                            "port on the shared Redis store instead of --workers)")
-    if args.workers > 1 and args.engine_cpu not in ("auto", "none"):
+    if args.workers > 1 and args.engine_cpu.strip().lower() not in ("auto", "none"):
         raise CommandError("--engine-cpu: several workers would share the one CPU; leave it "
                            "'auto' (no pinning with --workers)")
     if args.workers > 1:

@@ -19,7 +19,7 @@ direction, keeping the filters and the mode probabilities.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -54,6 +54,10 @@ class GoalEstimate:
     probability: np.ndarray
     mode_probabilities: np.ndarray
     hypotheses: np.ndarray
+
+    def take(self, rows: Sequence[int] | np.ndarray | slice) -> GoalEstimate:
+        """The estimates of ``rows`` (indices or a slice into this one's tracks)."""
+        return GoalEstimate(*(getattr(self, f.name)[rows] for f in fields(self)))
 
 
 def _unit(vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
