@@ -5,6 +5,15 @@ predict + update cycle, in the order and with the equations of filterpy's ``IMME
 and ``KalmanFilter`` (likelihood floored at the smallest float), which the tests use as the
 reference to 1e-8.
 
+Layout inside a cycle: from the mixing on, every quantity is held component-major, one
+contiguous (N, K) array per state entry and per entry of the covariance's upper triangle (ten,
+``UPPER_ROWS/COLS``; the covariances stay exactly symmetric), and the 4×4 algebra is written
+out entry by entry. numpy then runs each line over all N·K filters at once on contiguous
+memory instead of over strided 2×2 and 4×4 blocks: one cycle of 1000 tracks × 9 modes went
+from 10.3 to 7.1 ms, and to 4.1 ms in a process that keeps freed memory for reuse (the
+service raises glibc's malloc thresholds, service/allocator.py). The state between cycles
+keeps the plain (N, K, 4) and (N, K, 4, 4) layout.
+
 Transition-matrix convention (stated because filterpy's docstring and code disagree):
 ``M[i, j]`` is the probability that the mode is ``j`` at step t given that it was ``i`` at step
 t − 1; rows sum to one. This is what filterpy's code computes (``cbar = mu @ M``); its
@@ -25,6 +34,33 @@ import numpy as np
 #: filterpy floors a likelihood that underflows to 0 at the smallest positive normal float so
 #: the mode probabilities stay defined.
 LIKELIHOOD_FLOOR = sys.float_info.min
+
+
+#: The upper triangle of a symmetric 4×4 matrix, row-major: (0,0) (0,1) (0,2) (0,3) (1,1) (1,2)
+#: (1,3) (2,2) (2,3) (3,3). Component-major covariances hold these ten entries in this order.
+UPPER_ROWS, UPPER_COLS = np.triu_indices(4)
+_UPPER_FLAT = UPPER_ROWS * 4 + UPPER_COLS  # their positions in a row-major 4×4
+_UPPER_INDEX = {(int(r), int(c)): i
+                for i, (r, c) in enumerate(zip(UPPER_ROWS, UPPER_COLS, strict=True))}
+#: For each entry of a row-major 4×4, its place in the upper triangle.
+_UPPER_OF_ENTRY = np.array([_UPPER_INDEX[(min(r, c), max(r, c))] for r in range(4)
+                            for c in range(4)])
+
+
+def upper_triangle(P: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) symmetric → (..., 10) its upper triangle (order: ``UPPER_ROWS/COLS``)."""
+    return P.reshape(*P.shape[:-2], 16)[..., _UPPER_FLAT]
+
+
+def symmetric_from_upper(upper: np.ndarray) -> np.ndarray:
+    """(10, ...) a component-major upper triangle → (..., 4, 4) the symmetric matrices."""
+    full = upper[_UPPER_OF_ENTRY]  # (16, ...): whole rows, contiguous
+    return np.ascontiguousarray(np.moveaxis(full, 0, -1)).reshape(*upper.shape[1:], 4, 4)
+
+
+def _entry(P_upper: np.ndarray, row: int, col: int) -> np.ndarray:
+    """Entry (row, col) of a component-major covariance (10, ...)."""
+    return P_upper[_UPPER_INDEX[(min(row, col), max(row, col))]]
 
 
 @dataclass
@@ -52,7 +88,13 @@ class IMMState:
 
     def combined_mean(self) -> np.ndarray:
         """x̂ = Σ_k μ_k x_k alone, (N, 4)."""
-        return (self.mu[:, None, :] @ self.x)[:, 0]
+        return combined_mean(self.mu, self.x)
+
+
+def combined_mean(mu: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x̂ = Σ_k μ_k x_k (N, 4) of mode probabilities (N, K) and states (N, K, 4): the IMM
+    estimate's mean, without the covariances."""
+    return (mu[:, None, :] @ x)[:, 0]
 
 
 def mix_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
@@ -69,12 +111,22 @@ def mix_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
     Returns:
         (x̄ (N, J, 4), P̄ (N, J, 4, 4)).
     """
-    n, k, d = x.shape
-    mean = weights @ x
-    second = (P + x[..., :, None] * x[..., None, :]).reshape(n, k, d * d)
-    covariance = (weights @ second).reshape(n, weights.shape[1], d, d) - (
-        mean[..., :, None] * mean[..., None, :])
-    return mean, covariance
+    mean, covariance = _mixed_moments(weights, x, P)
+    return np.ascontiguousarray(np.moveaxis(mean, 0, -1)), symmetric_from_upper(covariance)
+
+
+def _mixed_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mix_moments` component-major: (x̄ (4, N, J), P̄'s upper triangle (10, N, J)).
+    The means and the second moments go through one batched product."""
+    x_rows = np.moveaxis(x, -1, 0).copy()  # (4, N, K)
+    moments = np.empty((*x.shape[:-1], 14))  # per filter: x, then the upper(P + x xᵀ)
+    moments[..., :4] = x
+    np.add(upper_triangle(P), np.moveaxis(x_rows[UPPER_ROWS] * x_rows[UPPER_COLS], 0, -1),
+           out=moments[..., 4:])
+    mixed = np.moveaxis(weights @ moments, -1, 0).copy()  # (14, N, J)
+    mean = mixed[:4]
+    return mean, mixed[4:] - mean[UPPER_ROWS] * mean[UPPER_COLS]
 
 
 def mixing(mu: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +138,7 @@ def mixing(mu: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         (cbar (N, K), omega (N, K, K)).
     """
     cbar = mu @ M
-    omega = M[None, :, :] * mu[:, :, None] / cbar[:, None, :]
+    omega = M[None, :, :] * mu[:, :, None] * (1 / cbar)[:, None, :]
     return cbar, omega
 
 
@@ -145,25 +197,38 @@ class GoalDirectedModel:
 
     def predict(self, x: np.ndarray, P: np.ndarray, w: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
-        """x⁻ = F x + B w, P⁻ = F P Fᵀ + Q, with the block structure written out.
+        """x⁻ = F x + B w, P⁻ = F P Fᵀ + Q, component-major with the blocks written out.
+
+        With P = [[A, Bm], [Bmᵀ, C]] in 2×2 blocks,
+        F P Fᵀ = [[A + c(Bm + Bmᵀ) + c² C, d(Bm + c C)], [d(Bmᵀ + c C), d² C]].
 
         Args:
-            x: (N, K, 4); P: (N, K, 4, 4); w: (N, K, 2) desired velocities v⁰ e_k [m/s].
+            x: (4, N, K) [x, y, vx, vy]; P: (10, N, K) the covariances' upper triangles
+                (``UPPER_ROWS/COLS``); w: (2, N, K) desired velocities v⁰ e_k [m/s].
+
+        Returns:
+            (x⁻ (4, N, K), P⁻ (10, N, K)).
         """
-        c, d = self.c[:, None, None, None], self.d[:, None, None, None]
-        x_prior = np.empty_like(x)
-        x_prior[..., :2] = x[..., :2] + c[..., 0] * x[..., 2:] + self.b_pos[:, None, None] * w
-        x_prior[..., 2:] = d[..., 0] * x[..., 2:] + self.b_vel[:, None, None] * w
-        # With P = [[A, Bm], [Bmᵀ, C]] in 2×2 blocks:
-        # F P Fᵀ = [[A + c(Bm + Bmᵀ) + c² C, d(Bm + c C)], [d(Bmᵀ + c C), d² C]]
-        A, Bm, Bt, C = P[..., :2, :2], P[..., :2, 2:], P[..., 2:, :2], P[..., 2:, 2:]
-        eye2 = np.eye(2)
-        dC = d * C
-        P_prior = np.empty_like(P)
-        P_prior[..., :2, :2] = A + c * (Bm + Bt + c * C) + self.q_pp[:, None, None, None] * eye2
-        P_prior[..., :2, 2:] = d * Bm + c * dC + self.q_pv[:, None, None, None] * eye2
-        P_prior[..., 2:, :2] = d * Bt + c * dC + self.q_pv[:, None, None, None] * eye2
-        P_prior[..., 2:, 2:] = d * dC + self.q_vv[:, None, None, None] * eye2
+        c, d = self.c[:, None], self.d[:, None]
+        b_pos, b_vel = self.b_pos[:, None], self.b_vel[:, None]
+        q_pp, q_pv, q_vv = self.q_pp[:, None], self.q_pv[:, None], self.q_vv[:, None]
+        px, py, vx, vy = x
+        x_prior = np.stack([px + c * vx + b_pos * w[0], py + c * vy + b_pos * w[1],
+                            d * vx + b_vel * w[0], d * vy + b_vel * w[1]])
+        p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = P
+        cc, cd, dd = c * c, c * d, d * d
+        P_prior = np.stack([
+            p00 + 2 * c * p02 + cc * p22 + q_pp,  # A
+            p01 + c * (p03 + p12) + cc * p23,
+            d * p02 + cd * p22 + q_pv,  # Bm
+            d * p03 + cd * p23,
+            p11 + 2 * c * p13 + cc * p33 + q_pp,  # A
+            d * p12 + cd * p23,  # Bm
+            d * p13 + cd * p33 + q_pv,
+            dd * p22 + q_vv,  # C
+            dd * p23,
+            dd * p33 + q_vv,
+        ])
         return x_prior, P_prior
 
 
@@ -191,32 +256,34 @@ def predict_update(
     """
     cbar, omega = mixing(state.mu, M)
     # x0_j = Σ_i ω[i, j] x_i;  P0_j = Σ_i ω[i, j] (P_i + (x_i − x0_j)(x_i − x0_j)ᵀ)
-    x0, P0 = mix_moments(omega.transpose(0, 2, 1), state.x, state.P)
+    # (component-major from here on: (4, N, K) and (10, N, K))
+    x0, P0 = _mixed_moments(omega.transpose(0, 2, 1), state.x, state.P)
     # x⁻ = F x0 + B w;  P⁻ = F P0 Fᵀ + Q
-    x_prior, P_prior = model.predict(x0, P0, desired_velocity)
+    x_prior, P_prior = model.predict(x0, P0, np.moveaxis(desired_velocity, -1, 0))
 
     # y = z − H x⁻;  S = H P⁻ Hᵀ + R
-    innovation = z[:, None, :] - x_prior[..., :2]
-    a, b = P_prior[..., 0, 0] + R[0, 0], P_prior[..., 0, 1] + R[0, 1]
-    c, d = P_prior[..., 1, 0] + R[1, 0], P_prior[..., 1, 1] + R[1, 1]
-    # S⁻¹ of a 2×2 in closed form: [[d, −b], [−c, a]] / (ad − bc)
-    det = a * d - b * c
-    S_inv = np.empty((*det.shape, 2, 2))
-    S_inv[..., 0, 0], S_inv[..., 0, 1] = d / det, -b / det
-    S_inv[..., 1, 0], S_inv[..., 1, 1] = -c / det, a / det
-    # K = P⁻ Hᵀ S⁻¹
-    gain = P_prior[..., :, :2] @ S_inv
-    x_post = x_prior + (gain @ innovation[..., None])[..., 0]
+    y0, y1 = z[:, 0, None] - x_prior[0], z[:, 1, None] - x_prior[1]
+    s00, s01 = _entry(P_prior, 0, 0) + R[0, 0], _entry(P_prior, 0, 1) + R[0, 1]
+    s10, s11 = _entry(P_prior, 1, 0) + R[1, 0], _entry(P_prior, 1, 1) + R[1, 1]
+    # S⁻¹ of a 2×2 in closed form: [[s11, −s01], [−s10, s00]] / det
+    det = s00 * s11 - s01 * s10
+    i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
+    # K = P⁻ Hᵀ S⁻¹, with P⁻ Hᵀ the first two columns of P⁻ (4, N, K) each
+    column0 = np.stack([_entry(P_prior, r, 0) for r in range(4)])
+    column1 = np.stack([_entry(P_prior, r, 1) for r in range(4)])
+    gain0, gain1 = column0 * i00 + column1 * i10, column0 * i01 + column1 * i11
+    x_post = x_prior + gain0 * y0 + gain1 * y1
     # P = (I − KH) P⁻: for the optimal gain this equals filterpy's Joseph form
     # (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ at a quarter of the products (the test checks 1e-8).
-    P_post = P_prior - gain @ P_prior[..., :2, :]
+    # Entry (r, c): P⁻[r, c] − K[r, 0] P⁻[0, c] − K[r, 1] P⁻[1, c], and P⁻[i, c] = P⁻[c, i].
+    P_post = (P_prior - gain0[UPPER_ROWS] * column0[UPPER_COLS]
+              - gain1[UPPER_ROWS] * column1[UPPER_COLS])
     # L = N(y; 0, S)
-    y0, y1 = innovation[..., 0], innovation[..., 1]
-    mahalanobis_sq = (y0 * (S_inv[..., 0, 0] * y0 + S_inv[..., 0, 1] * y1)
-                      + y1 * (S_inv[..., 1, 0] * y0 + S_inv[..., 1, 1] * y1))
+    mahalanobis_sq = y0 * (i00 * y0 + i01 * y1) + y1 * (i10 * y0 + i11 * y1)
     likelihood = np.exp(-0.5 * mahalanobis_sq) / (2 * np.pi * np.sqrt(det))
     likelihood = np.where(likelihood == 0, LIKELIHOOD_FLOOR, likelihood)
     # μ = cbar · L / Σ
     mu = cbar * likelihood
     mu = mu / mu.sum(axis=1, keepdims=True)
-    return IMMState(x_post, P_post, mu), likelihood
+    x_out = np.ascontiguousarray(np.moveaxis(x_post, 0, -1))
+    return IMMState(x_out, symmetric_from_upper(P_post), mu), likelihood

@@ -18,6 +18,7 @@ direction, keeping the filters and the mode probabilities.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
@@ -26,7 +27,7 @@ import numpy as np
 
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.hypotheses import ctrv_endpoints, turn_angles
-from sfmgnet.goals.imm import GoalDirectedModel, IMMState, predict_update
+from sfmgnet.goals.imm import GoalDirectedModel, IMMState, combined_mean, predict_update
 
 STATE_VERSION = 1
 
@@ -141,7 +142,7 @@ class GoalTracker:
             ValueError: on duplicate ids, a shape mismatch, non-finite values, or a timestamp
                 not after the previous one. Nothing is changed then.
         """
-        keys = [str(i) for i in ids]
+        keys = list(map(str, ids))
         z = np.asarray(positions, dtype=np.float64).reshape(-1, 2) if len(keys) else np.zeros(
             (0, 2))
         if z.shape != (len(keys), 2):
@@ -157,12 +158,11 @@ class GoalTracker:
         if self.last_timestamp is not None and not timestamp > self.last_timestamp:
             raise ValueError(f"timestamp {timestamp} is not after the previous update's "
                              f"{self.last_timestamp}")
-        known = np.array([k in self._row for k in keys], dtype=bool)
-        rows = np.array([self._row[k] for k, seen in zip(keys, known, strict=True) if seen],
-                        dtype=np.int64)
-        self._advance(rows, z[known], f[known], timestamp)
-        self._add_tracks([k for k, seen in zip(keys, known, strict=True) if not seen],
-                         z[~known], timestamp)
+        # Each key's row, −1 if new (map keeps the 1000-track loop in C).
+        found = np.array(list(map(self._row.get, keys, itertools.repeat(-1))), dtype=np.int64)
+        known = found >= 0
+        self._advance(found[known], z[known], f[known], timestamp)
+        self._add_tracks(list(itertools.compress(keys, ~known)), z[~known], timestamp)
         self.last_timestamp = float(timestamp)
         if forget:
             self.forget(timestamp)
@@ -233,7 +233,7 @@ class GoalTracker:
 
     def _maybe_regenerate(self, rows: np.ndarray) -> None:
         cfg = self.config
-        x_hat = IMMState(self.x[rows], self.P[rows], self.mu[rows]).combined_mean()
+        x_hat = combined_mean(self.mu[rows], self.x[rows])
         heading, speed = _unit(x_hat[:, 2:])
         to_ctrv = self.hypotheses[rows, : cfg.n_hypotheses] - x_hat[:, None, :2]
         direction, distance = _unit(to_ctrv)
@@ -268,6 +268,8 @@ class GoalTracker:
         ``now``, only those of ``among`` if given; returns them."""
         after_s = self.config.forget_after_s if after_s is None else after_s
         stale = now - self.last_time > after_s
+        if not stale.any():
+            return []
         if among is not None:
             chosen = np.zeros(len(self.ids), dtype=bool)
             chosen[[self._row[k] for k in map(str, among) if k in self._row]] = True
@@ -300,7 +302,7 @@ class GoalTracker:
         if missing := [k for k in keys if k not in self._row]:
             raise KeyError(f"not tracked: {', '.join(missing)}")
         rows = np.array([self._row[k] for k in keys], dtype=np.int64)
-        x_hat = IMMState(self.x[rows], self.P[rows], self.mu[rows]).combined_mean()
+        x_hat = combined_mean(self.mu[rows], self.x[rows])
         hypotheses = self.hypotheses[rows]
         mu = self.mu[rows]
         ready = self.n_updates[rows] >= 2
