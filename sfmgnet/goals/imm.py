@@ -45,6 +45,8 @@ _UPPER_INDEX = {(int(r), int(c)): i
 #: For each entry of a row-major 4×4, its place in the upper triangle.
 _UPPER_OF_ENTRY = np.array([_UPPER_INDEX[(min(r, c), max(r, c))] for r in range(4)
                             for c in range(4)])
+#: The upper-triangle places of columns 0 and 1 of a symmetric 4×4 (P Hᵀ for H = [I₂ 0]).
+_COLUMN0, _COLUMN1 = _UPPER_OF_ENTRY[0::4], _UPPER_OF_ENTRY[1::4]
 
 
 def upper_triangle(P: np.ndarray) -> np.ndarray:
@@ -55,7 +57,7 @@ def upper_triangle(P: np.ndarray) -> np.ndarray:
 def symmetric_from_upper(upper: np.ndarray) -> np.ndarray:
     """(10, ...) a component-major upper triangle → (..., 4, 4) the symmetric matrices."""
     full = upper[_UPPER_OF_ENTRY]  # (16, ...): whole rows, contiguous
-    return np.ascontiguousarray(np.moveaxis(full, 0, -1)).reshape(*upper.shape[1:], 4, 4)
+    return full.transpose(*range(1, full.ndim), 0).copy().reshape(*upper.shape[1:], 4, 4)
 
 
 def _entry(P_upper: np.ndarray, row: int, col: int) -> np.ndarray:
@@ -112,19 +114,19 @@ def mix_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
         (x̄ (N, J, 4), P̄ (N, J, 4, 4)).
     """
     mean, covariance = _mixed_moments(weights, x, P)
-    return np.ascontiguousarray(np.moveaxis(mean, 0, -1)), symmetric_from_upper(covariance)
+    return mean.transpose(1, 2, 0).copy(), symmetric_from_upper(covariance)
 
 
 def _mixed_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mix_moments` component-major: (x̄ (4, N, J), P̄'s upper triangle (10, N, J)).
     The means and the second moments go through one batched product."""
-    x_rows = np.moveaxis(x, -1, 0).copy()  # (4, N, K)
+    x_rows = x.transpose(2, 0, 1).copy()  # (4, N, K)
     moments = np.empty((*x.shape[:-1], 14))  # per filter: x, then the upper(P + x xᵀ)
     moments[..., :4] = x
-    np.add(upper_triangle(P), np.moveaxis(x_rows[UPPER_ROWS] * x_rows[UPPER_COLS], 0, -1),
+    np.add(upper_triangle(P), (x_rows[UPPER_ROWS] * x_rows[UPPER_COLS]).transpose(1, 2, 0),
            out=moments[..., 4:])
-    mixed = np.moveaxis(weights @ moments, -1, 0).copy()  # (14, N, J)
+    mixed = (weights @ moments).transpose(2, 0, 1).copy()  # (14, N, J)
     mean = mixed[:4]
     return mean, mixed[4:] - mean[UPPER_ROWS] * mean[UPPER_COLS]
 
@@ -213,11 +215,11 @@ class GoalDirectedModel:
         b_pos, b_vel = self.b_pos[:, None], self.b_vel[:, None]
         q_pp, q_pv, q_vv = self.q_pp[:, None], self.q_pv[:, None], self.q_vv[:, None]
         px, py, vx, vy = x
-        x_prior = np.stack([px + c * vx + b_pos * w[0], py + c * vy + b_pos * w[1],
+        x_prior = np.array([px + c * vx + b_pos * w[0], py + c * vy + b_pos * w[1],
                             d * vx + b_vel * w[0], d * vy + b_vel * w[1]])
         p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = P
         cc, cd, dd = c * c, c * d, d * d
-        P_prior = np.stack([
+        P_prior = np.array([
             p00 + 2 * c * p02 + cc * p22 + q_pp,  # A
             p01 + c * (p03 + p12) + cc * p23,
             d * p02 + cd * p22 + q_pv,  # Bm
@@ -259,7 +261,7 @@ def predict_update(
     # (component-major from here on: (4, N, K) and (10, N, K))
     x0, P0 = _mixed_moments(omega.transpose(0, 2, 1), state.x, state.P)
     # x⁻ = F x0 + B w;  P⁻ = F P0 Fᵀ + Q
-    x_prior, P_prior = model.predict(x0, P0, np.moveaxis(desired_velocity, -1, 0))
+    x_prior, P_prior = model.predict(x0, P0, desired_velocity.transpose(2, 0, 1))
 
     # y = z − H x⁻;  S = H P⁻ Hᵀ + R
     y0, y1 = z[:, 0, None] - x_prior[0], z[:, 1, None] - x_prior[1]
@@ -269,8 +271,7 @@ def predict_update(
     det = s00 * s11 - s01 * s10
     i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
     # K = P⁻ Hᵀ S⁻¹, with P⁻ Hᵀ the first two columns of P⁻ (4, N, K) each
-    column0 = np.stack([_entry(P_prior, r, 0) for r in range(4)])
-    column1 = np.stack([_entry(P_prior, r, 1) for r in range(4)])
+    column0, column1 = P_prior[_COLUMN0], P_prior[_COLUMN1]
     gain0, gain1 = column0 * i00 + column1 * i10, column0 * i01 + column1 * i11
     x_post = x_prior + gain0 * y0 + gain1 * y1
     # P = (I − KH) P⁻: for the optimal gain this equals filterpy's Joseph form
@@ -285,5 +286,5 @@ def predict_update(
     # μ = cbar · L / Σ
     mu = cbar * likelihood
     mu = mu / mu.sum(axis=1, keepdims=True)
-    x_out = np.ascontiguousarray(np.moveaxis(x_post, 0, -1))
+    x_out = x_post.transpose(1, 2, 0).copy()
     return IMMState(x_out, symmetric_from_upper(P_post), mu), likelihood

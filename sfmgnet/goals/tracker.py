@@ -61,8 +61,14 @@ class GoalEstimate:
         return GoalEstimate(*(getattr(self, f.name)[rows] for f in fields(self)))
 
 
+def _norm(vec: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis (np.linalg.norm's sum of squares, without its
+    per-call overhead: the tracker calls it on tiny arrays at every snapshot)."""
+    return np.sqrt((vec * vec).sum(axis=-1))
+
+
 def _unit(vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    norm = np.linalg.norm(vec, axis=-1)
+    norm = _norm(vec)
     # Floor: a zero vector stays zero instead of NaN.
     return vec / np.maximum(norm, 1e-12)[..., None], norm
 
@@ -217,7 +223,7 @@ class GoalTracker:
         # Control of mode k: w_k = v⁰ e_k, e_k from the current estimate towards hypothesis k,
         # v⁰ the current estimated speed.
         e, _ = _unit(self.hypotheses[rows] - x_hat[:, None, :2])
-        speed = np.linalg.norm(x_hat[:, 2:], axis=-1)
+        speed = _norm(x_hat[:, 2:])
         # The known acceleration f adds dt f to v' and dt² f to x': as a control, (dt / a) f.
         social = (dt / model.b_vel)[:, None] * f
         control = speed[:, None, None] * e + social[:, None, :]
