@@ -6,8 +6,10 @@ Each engine runs in its own server process, started as ``sfmgnet serve`` starts 
 worker, the engine's worker thread pinned to the last CPU, uvicorn with httptools); this
 process is only the client. Snapshot latency is measured twice: with httpx, the Python client
 most callers use (about 1 ms of its own per request), and with a minimal keep-alive HTTP/1.1
-client (clients/load.py), which shows the server's own latency. Both shipped graphs (the
-network every 0.1 s, and once per 0.4 s), then constant velocity.
+client (clients/load.py), which shows the server's own latency. /v1/batch throughput is
+measured one request at a time and with two in flight (a scorer with many scenes keeps the
+server's two cores busy: one request's parsing and answer overlap the other's engine call).
+Both shipped graphs (the network every 0.1 s, and once per 0.4 s), then constant velocity.
 
 Run: .venv/bin/python benchmarks/bench_service.py [--rate 50] [--seconds 20] [--json PATH]
 """
@@ -17,16 +19,19 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import httpx
 import numpy as np
+import orjson
 import uvicorn
 
 from clients.load import Connection
@@ -145,19 +150,47 @@ def session_latency_minimal_client(port: int, rate: float, seconds: float) -> di
     return latency_summary(asyncio.run(run()))
 
 
-def batch_throughput(url: str, scenes_per_request: int, requests: int) -> dict[str, float]:
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of process ``pid`` so far [s] (None where /proc is missing)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def batch_throughput(url: str, scenes_per_request: int, requests: int,
+                     in_flight: int = 1, server_pid: int | None = None) -> dict[str, float]:
+    """/v1/batch bodies of ``scenes_per_request`` scenes × 20 agents with 4 observations each,
+    ``requests`` of them per client, from ``in_flight`` clients at once (one thread and
+    keep-alive connection each). The body is encoded once, as a scorer that has its scenes
+    ready would send it: the client's JSON encoding (11 ms per body with the stdlib) is not
+    the server's work, and on this 2-core machine it would compete with the server."""
     scene = {"agents": [{"id": a["id"], "history": [[t, *walkers(t)[int(a["id"])]["position"]]
                                                      for t in (0.0, 0.4, 0.8, 1.2)]}
                         for a in walkers(0.0)]}
-    body = {"scenes": [scene] * scenes_per_request}
-    with httpx.Client(base_url=url, timeout=120) as client:
-        client.post("/v1/batch", json=body)
-        started = time.perf_counter()
-        for _ in range(requests):
-            assert client.post("/v1/batch", json=body).status_code == 200
-        seconds = time.perf_counter() - started
-    horizons = requests * scenes_per_request * N_AGENTS
-    return {"seconds": seconds, "agent_horizons_per_s": horizons / seconds}
+    content = orjson.dumps({"scenes": [scene] * scenes_per_request})
+    headers = {"content-type": "application/json"}
+
+    def client_loop(n: int) -> None:
+        with httpx.Client(base_url=url, timeout=120) as client:
+            for _ in range(n):
+                response = client.post("/v1/batch", content=content, headers=headers)
+                assert response.status_code == 200, response.text[:300]
+
+    client_loop(1)  # warm-up
+    server_cpu = None if server_pid is None else cpu_seconds(server_pid)
+    with ThreadPoolExecutor(in_flight) as pool:
+        started, client_cpu = time.perf_counter(), time.process_time()
+        list(pool.map(client_loop, [requests] * in_flight))
+        seconds, client_cpu = time.perf_counter() - started, time.process_time() - client_cpu
+    n = in_flight * requests
+    row = {"in_flight": in_flight, "requests": n, "seconds": seconds,
+           "agent_horizons_per_s": n * scenes_per_request * N_AGENTS / seconds,
+           "client_cpu_ms_per_request": 1e3 * client_cpu / n}
+    if server_cpu is not None and (after := cpu_seconds(server_pid)) is not None:
+        row["server_cpu_ms_per_request"] = 1e3 * (after - server_cpu) / n
+    return row
 
 
 def main() -> None:
@@ -182,7 +215,9 @@ def main() -> None:
                 "snapshot": session_latency(url, args.rate, args.seconds),
                 "snapshot_minimal_client": session_latency_minimal_client(port, args.rate,
                                                                           args.seconds),
-                "batch_50x20": batch_throughput(url, 50, 5)}
+                "batch_50x20": batch_throughput(url, 50, 10, server_pid=process.pid),
+                "batch_50x20_2_in_flight": batch_throughput(url, 50, 10, in_flight=2,
+                                                            server_pid=process.pid)}
         finally:
             process.terminate()
             process.wait(timeout=30)
@@ -192,7 +227,12 @@ def main() -> None:
               f"{row['snapshot_minimal_client']['median_ms']:.1f} / "
               f"{row['snapshot_minimal_client']['p99_ms']:.1f} ms) over "
               f"{row['snapshot']['requests']} requests at {args.rate:.0f}/s; batch "
-              f"{row['batch_50x20']['agent_horizons_per_s']:.0f} agent-horizons/s")
+              f"{row['batch_50x20']['agent_horizons_per_s']:.0f} agent-horizons/s one at a "
+              f"time, {row['batch_50x20_2_in_flight']['agent_horizons_per_s']:.0f} with 2 in "
+              f"flight (CPU per request: server "
+              f"{row['batch_50x20_2_in_flight'].get('server_cpu_ms_per_request', float('nan')):.0f}"
+              f" ms, client {row['batch_50x20_2_in_flight']['client_cpu_ms_per_request']:.0f}"
+              " ms)")
     results["overhead_ratio_median"] = {
         name: results[name]["snapshot"]["median_ms"] / results["cv engine"]["snapshot"][
             "median_ms"] for name in ("sfmgnet", "sfmgnet-fast")}

@@ -4,6 +4,7 @@ prediction is :mod:`sfmgnet.engine`, the arranging :mod:`service.inference`."""
 from __future__ import annotations
 
 import hmac
+import itertools
 import json
 import logging
 import time
@@ -34,6 +35,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 import sfmgnet
 from service import inference
+from service.allocator import raise_malloc_thresholds
 from service.batcher import EngineBatcher
 from service.inference import Track
 from service.problems import (
@@ -270,6 +272,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        if settings.malloc_mmap_threshold_mib and not raise_malloc_thresholds(
+                settings.malloc_mmap_threshold_mib):
+            logger.info("malloc thresholds left as they are (not glibc)")
         if app.state.engine is None:
             app.state.engine = await run_in_threadpool(
                 Engine, settings.model_path, settings.ort_threads)
@@ -413,11 +418,15 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     def tracks_from(ids: list[str], histories: list[list[tuple[float, float, float]]]
                     ) -> list[Track]:
-        tracks = []
-        for agent_id, history in zip(ids, histories, strict=True):
-            rows = np.array(history, dtype=np.float64)  # (T, 3): t [s], x, y [m]
-            tracks.append(Track(agent_id, rows[:, 0], rows[:, 1:]))
-        return tracks
+        """Tracks of ``histories`` ([t, x, y] rows), all converted in one array: each track's
+        times and positions are contiguous views of it."""
+        lengths = [len(history) for history in histories]
+        rows = np.array(list(itertools.chain.from_iterable(histories)),
+                        dtype=np.float64).reshape(-1, 3)  # t [s], x, y [m]
+        times, points = rows[:, 0].copy(), rows[:, 1:].copy()
+        ends = itertools.accumulate(lengths)
+        return [Track(agent_id, times[end - n:end], points[end - n:end])
+                for agent_id, n, end in zip(ids, lengths, ends, strict=True)]
 
     async def observe_and_predict(session, body: SnapshotRequest, engine: Engine
                                   ) -> dict[str, Any]:
@@ -527,12 +536,22 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             raise Problem(404, "Session not found", f"no session {session_id!r}")
         return Response(status_code=204)
 
-    def tracks_of(body: PredictRequest) -> tuple[list[Track], float]:
-        check_agent_count(len(body.agents))
-        tracks = tracks_from([a.id for a in body.agents], [a.history for a in body.agents])
-        now = body.timestamp if body.timestamp is not None else max(
-            float(t.times_s[-1]) for t in tracks)
-        return tracks, now
+    def tracks_of(bodies: list[PredictRequest]) -> list[tuple[list[Track], float]]:
+        """Each scene's tracks and its time (``timestamp``, default its latest history
+        time), every history converted in one call."""
+        for s, body in enumerate(bodies):
+            check_agent_count(len(body.agents), "agents" if len(bodies) == 1
+                              else f"scenes[{s}].agents")
+        every = tracks_from([a.id for body in bodies for a in body.agents],
+                            [a.history for body in bodies for a in body.agents])
+        parsed, start = [], 0
+        for body in bodies:
+            tracks = every[start:start + len(body.agents)]
+            start += len(body.agents)
+            now = body.timestamp if body.timestamp is not None else max(
+                float(t.times_s[-1]) for t in tracks)
+            parsed.append((tracks, now))
+        return parsed
 
     def estimates_of(bodies: list[PredictRequest], tracks: list[list[Track]],
                      field_of: Any) -> list[Any]:
@@ -580,7 +599,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
                     "value": _example("eth_predict.json")}})]) -> Response:
         engine = engine_of()
-        tracks, now = tracks_of(body)
+        [(tracks, now)] = tracks_of([body])
         estimates, predictions = await stateless_predictions(
             [body], [(tracks, now)], lambda _: "agents", engine)
         return json_body(inference.prediction_body(
@@ -592,14 +611,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
               tags=["prediction"], summary="Score many scenes in one batched engine call")
     async def batch(body: BatchRequest) -> Response:
         engine = engine_of()
-        parsed = []
-        for s, scene_body in enumerate(body.scenes):
-            try:
-                parsed.append(tracks_of(scene_body))
-            except Problem as problem:
-                for error in problem.errors:
-                    error["field"] = f"scenes[{s}].{error['field']}"
-                raise
+        parsed = tracks_of(body.scenes)
         for s, (scene_body, (tracks, _)) in enumerate(zip(body.scenes, parsed, strict=True)):
             ids = {t.id for t in tracks}
             for agent_id, future in (scene_body.future or {}).items():

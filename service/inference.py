@@ -75,13 +75,18 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str) -> list[Sce
     tracks = [t for r in requests for t in r.tracks]
     if not tracks:
         return []
-    longest = max(len(t.times_s) for t in tracks)
+    # Right-aligned (n_tracks, longest) arrays, filled in one scatter: row i's last
+    # len(track i) columns are its observations.
+    lengths = np.array([len(t.times_s) for t in tracks])
+    longest = int(lengths.max())
+    row = np.repeat(np.arange(len(tracks)), lengths)
+    column = np.arange(len(row)) - np.repeat(np.cumsum(lengths) - longest, lengths)
     times = np.zeros((len(tracks), longest))
     positions = np.zeros((len(tracks), longest, 2))
     known = np.zeros((len(tracks), longest), bool)
-    for i, track in enumerate(tracks):
-        n = len(track.times_s)
-        times[i, -n:], positions[i, -n:], known[i, -n:] = track.times_s, track.positions, True
+    times[row, column] = np.concatenate([t.times_s for t in tracks])
+    positions[row, column] = np.concatenate([t.positions for t in tracks])
+    known[row, column] = True
     now = np.repeat([r.now_s for r in requests], [len(r.tracks) for r in requests])
     windows = resample_windows(times, positions, known, now)
     directions = heading_directions(times, positions, known, now, HEADING_SPAN_S[goal_source])
@@ -140,19 +145,22 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
                                        and np.isfinite(prediction.forces).all()):
         raise RuntimeError("the engine returned non-finite positions or forces")
     goals = goals_out(estimate, len(tracks))
-    positions = forces = np.zeros((0, 0, 0, 0))
-    if prediction is not None:  # C-contiguous, as orjson writes arrays: (A, 12, 2), (A, F, 12, 2)
-        positions = np.ascontiguousarray(prediction.positions)
-        forces = np.ascontiguousarray(prediction.forces.transpose(0, 2, 1, 3))
-    out, row = [], 0
+    rows: Any = iter(())
+    if prediction is not None:
+        # Row views of C-contiguous (A, h, 2) arrays, as orjson writes arrays; iterating an
+        # array makes its row views in C (a 1000-agent batch: 1.5 ms less than indexing).
+        by_force = [np.ascontiguousarray(prediction.forces[:, :horizon, k])
+                    for k in range(len(PREDICTED_FORCES))]
+        rows = zip(np.ascontiguousarray(prediction.positions[:, :horizon]),
+                   zip(*by_force, strict=True), strict=True)
+    out = []
     for track, goal in zip(tracks, goals, strict=True):
         if not track.ready:
             out.append(warming_up(track.id, len(track.times_s)))
             continue
-        out.append(_agent(track.id, "predicted", None, positions[row, :horizon],
-                          {name: forces[row, k, :horizon]
-                           for k, name in enumerate(PREDICTED_FORCES)}, goal))
-        row += 1
+        trajectory, forces = next(rows)
+        out.append(_agent(track.id, "predicted", None, trajectory,
+                          dict(zip(PREDICTED_FORCES, forces, strict=True)), goal))
     return out
 
 
@@ -273,7 +281,8 @@ def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[f
         tracker.forget(t, among=[k for s in observed for k in keys[s]],
                        after_s=config.forget_after_s)
     # One estimate of every scene whose tracks all survived, then each scene's rows of it.
-    complete = [s for s in members if all(k in tracker for k in keys[s])]
+    complete = (members if len(tracker) == len(tracks)
+                else [s for s in members if all(k in tracker for k in keys[s])])
     everything = tracker.estimate([k for s in complete for k in keys[s]])
     rows, start = {}, 0
     for s in complete:
