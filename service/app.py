@@ -272,9 +272,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        if settings.malloc_mmap_threshold_mib and not raise_malloc_thresholds(
-                settings.malloc_mmap_threshold_mib):
-            logger.info("malloc thresholds left as they are (not glibc)")
+        if settings.malloc_mmap_threshold_mib and (
+                why := raise_malloc_thresholds(settings.malloc_mmap_threshold_mib)):
+            logger.info("malloc thresholds left as they are: %s", why)
         if app.state.engine is None:
             app.state.engine = await run_in_threadpool(
                 Engine, settings.model_path, settings.ort_threads)
@@ -536,12 +536,12 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             raise Problem(404, "Session not found", f"no session {session_id!r}")
         return Response(status_code=204)
 
-    def tracks_of(bodies: list[PredictRequest]) -> list[tuple[list[Track], float]]:
+    def tracks_of(bodies: list[PredictRequest], field_of: Callable[[int], str]
+                  ) -> list[tuple[list[Track], float]]:
         """Each scene's tracks and its time (``timestamp``, default its latest history
-        time), every history converted in one call."""
+        time), every history converted in one call; ``field_of(i)`` names scene i's agents."""
         for s, body in enumerate(bodies):
-            check_agent_count(len(body.agents), "agents" if len(bodies) == 1
-                              else f"scenes[{s}].agents")
+            check_agent_count(len(body.agents), field_of(s))
         every = tracks_from([a.id for body in bodies for a in body.agents],
                             [a.history for body in bodies for a in body.agents])
         parsed, start = [], 0
@@ -599,7 +599,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
                     "value": _example("eth_predict.json")}})]) -> Response:
         engine = engine_of()
-        [(tracks, now)] = tracks_of([body])
+        [(tracks, now)] = tracks_of([body], lambda _: "agents")
         estimates, predictions = await stateless_predictions(
             [body], [(tracks, now)], lambda _: "agents", engine)
         return json_body(inference.prediction_body(
@@ -611,7 +611,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
               tags=["prediction"], summary="Score many scenes in one batched engine call")
     async def batch(body: BatchRequest) -> Response:
         engine = engine_of()
-        parsed = tracks_of(body.scenes)
+        parsed = tracks_of(body.scenes, lambda s: f"scenes[{s}].agents")
         for s, (scene_body, (tracks, _)) in enumerate(zip(body.scenes, parsed, strict=True)):
             ids = {t.id for t in tracks}
             for agent_id, future in (scene_body.future or {}).items():

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -139,13 +139,18 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
     the arrays: turning a 1000-agent batch into Python floats alone took 20 ms.
 
     Raises:
-        RuntimeError: the engine returned a value that is not finite (a bug, never sent).
+        RuntimeError: the engine returned a value that is not finite, or not one row per
+            ready track (a bug, never sent).
     """
     if prediction is not None and not (np.isfinite(prediction.positions).all()
                                        and np.isfinite(prediction.forces).all()):
         raise RuntimeError("the engine returned non-finite positions or forces")
     goals = goals_out(estimate, len(tracks))
-    rows: Any = iter(())
+    ready = sum(track.ready for track in tracks)
+    answered = 0 if prediction is None else len(prediction.positions)
+    if answered != ready:
+        raise RuntimeError(f"the engine answered {answered} agents for {ready} ready tracks")
+    rows: Iterator[tuple[np.ndarray, tuple[np.ndarray, ...]]] = iter(())
     if prediction is not None:
         # Row views of C-contiguous (A, h, 2) arrays, as orjson writes arrays; iterating an
         # array makes its row views in C (a 1000-agent batch: 1.5 ms less than indexing).

@@ -78,8 +78,8 @@ class Settings:
             on two or more) wins over ``SFMGNET_ENGINE_CPU`` (default 'none'), which
             ``uvicorn --factory service.app:app_from_env`` reads.
         malloc_mmap_threshold_mib: glibc's mmap threshold, with its trim threshold twice it,
-            set when the app starts (service/allocator.py: a 1000-agent batch took 74 ms of
-            serving work instead of 81); 0 leaves glibc's defaults.
+            set when the app starts unless the environment already tunes malloc
+            (service/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
             ``SFMGNET_MALLOC_MMAP_THRESHOLD_MIB``, default 32.
     """
 

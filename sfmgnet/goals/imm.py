@@ -9,10 +9,9 @@ Layout inside a cycle: from the mixing on, every quantity is held component-majo
 contiguous (N, K) array per state entry and per entry of the covariance's upper triangle (ten,
 ``UPPER_ROWS/COLS``; the covariances stay exactly symmetric), and the 4×4 algebra is written
 out entry by entry. numpy then runs each line over all N·K filters at once on contiguous
-memory instead of over strided 2×2 and 4×4 blocks: one cycle of 1000 tracks × 9 modes went
-from 10.3 to 7.1 ms, and to 4.1 ms in a process that keeps freed memory for reuse (the
-service raises glibc's malloc thresholds, service/allocator.py). The state between cycles
-keeps the plain (N, K, 4) and (N, K, 4, 4) layout.
+memory instead of over strided 2×2 and 4×4 blocks (one cycle of 1000 tracks × 9 modes:
+10.3 → 7.1 ms, 4.1 ms with raised malloc thresholds; docs/benchmarks.md). The state between
+cycles keeps the plain (N, K, 4) and (N, K, 4, 4) layout.
 
 Transition-matrix convention (stated because filterpy's docstring and code disagree):
 ``M[i, j]`` is the probability that the mode is ``j`` at step t given that it was ``i`` at step
@@ -113,11 +112,11 @@ def mix_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
     Returns:
         (x̄ (N, J, 4), P̄ (N, J, 4, 4)).
     """
-    mean, covariance = _mixed_moments(weights, x, P)
+    mean, covariance = _mix_moments_component_major(weights, x, P)
     return mean.transpose(1, 2, 0).copy(), symmetric_from_upper(covariance)
 
 
-def _mixed_moments(weights: np.ndarray, x: np.ndarray, P: np.ndarray
+def _mix_moments_component_major(weights: np.ndarray, x: np.ndarray, P: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mix_moments` component-major: (x̄ (4, N, J), P̄'s upper triangle (10, N, J)).
     The means and the second moments go through one batched product."""
@@ -259,7 +258,7 @@ def predict_update(
     cbar, omega = mixing(state.mu, M)
     # x0_j = Σ_i ω[i, j] x_i;  P0_j = Σ_i ω[i, j] (P_i + (x_i − x0_j)(x_i − x0_j)ᵀ)
     # (component-major from here on: (4, N, K) and (10, N, K))
-    x0, P0 = _mixed_moments(omega.transpose(0, 2, 1), state.x, state.P)
+    x0, P0 = _mix_moments_component_major(omega.transpose(0, 2, 1), state.x, state.P)
     # x⁻ = F x0 + B w;  P⁻ = F P0 Fᵀ + Q
     x_prior, P_prior = model.predict(x0, P0, desired_velocity.transpose(2, 0, 1))
 

@@ -181,6 +181,18 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
     assert {a["status"] for a in later.json()["agents"]} == {"predicted"}
 
 
+def test_agent_limit_names_the_field_of_each_route(make_client, predict_body):
+    client = make_client(max_agents=3)
+    reason = "9 agents, the limit is 3"
+    problem = client.post("/v1/predict", json=predict_body).json()
+    assert problem["errors"] == [{"field": "agents", "reason": reason}]
+    small = dict(predict_body, agents=predict_body["agents"][:3], groups=[])
+    for scenes, field in (([predict_body], "scenes[0].agents"),
+                          ([small, predict_body], "scenes[1].agents")):
+        problem = client.post("/v1/batch", json={"scenes": scenes}).json()
+        assert problem["errors"] == [{"field": field, "reason": reason}]
+
+
 def test_limits(make_client, snapshot_body):
     client = make_client(max_agents=3, max_body_bytes=2000)
     response = client.post("/v1/sessions/s/snapshots", json=snapshot_body)
