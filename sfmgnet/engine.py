@@ -137,6 +137,38 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
     return batch
 
 
+#: A batch smaller than this many agents per thread is not split (a few ms of work).
+MIN_CHUNK_AGENTS = 64
+
+
+def chunk_scenes(n_agents: Sequence[int], parallel_calls: int, max_batch_agents: int
+                 ) -> list[list[int]]:
+    """The scenes (by index, with ``n_agents`` each) grouped into padded engine calls.
+
+    Scenes go in order of size, so that a call pads little, in as many calls as use
+    ``parallel_calls`` threads in full rounds (none for less than ``MIN_CHUNK_AGENTS`` agents
+    a thread), each call with an equal share of the agents: 25 scenes of 20 agents on two
+    threads are 13 + 12, where filling calls up to half the agents gave 12 + 12 + 1 and the
+    last scene paid a call's fixed cost alone. No call pads to more than ``max_batch_agents``
+    agents, unless a single scene is larger.
+    """
+    order = sorted(range(len(n_agents)), key=n_agents.__getitem__)
+    total = sum(n_agents)
+    threads = max(1, min(parallel_calls, math.ceil(total / MIN_CHUNK_AGENTS)))
+    n_calls = threads * max(1, math.ceil(total / (threads * max_batch_agents)))
+    chunks: list[list[int]] = [[]]
+    done = 0
+    for i in order:
+        # Sorted by size, so the scene joining a call is its largest: it sets the padding.
+        if chunks[-1] and (len(chunks[-1]) + 1) * n_agents[i] > max_batch_agents:
+            chunks.append([])
+        chunks[-1].append(i)
+        done += n_agents[i]
+        if done * n_calls >= len(chunks) * total:  # this call has its share
+            chunks.append([])
+    return [chunk for chunk in chunks if chunk]
+
+
 def allowed_cpus() -> frozenset[int] | None:
     """The CPUs the calling thread may run on (None where the OS does not say: not Linux)."""
     return frozenset(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
@@ -230,22 +262,8 @@ class Engine:
             return []
         for i, scene in enumerate(scenes):  # errors name the caller's index, not a chunk's
             _check_scene(i, scene)
-        order = sorted(range(len(scenes)), key=lambda i: scenes[i].n_agents)
-        total = sum(scene.n_agents for scene in scenes)
-        # At most max_batch_agents padded agents per call, and enough calls to use the threads
-        # once a batch is large enough to be worth splitting (64 agents: a few ms of work).
-        limit = min(self.max_batch_agents,
-                    max(64, math.ceil(total / self.parallel_calls)))
-        chunks: list[list[int]] = []
-        start = 0
-        while start < len(order):
-            stop = start + 1
-            # Grow the chunk while its padded size stays within the limit.
-            while stop < len(order) and (stop + 1 - start) * scenes[order[stop]].n_agents \
-                    <= limit:
-                stop += 1
-            chunks.append(order[start:stop])
-            start = stop
+        chunks = chunk_scenes([scene.n_agents for scene in scenes], self.parallel_calls,
+                              self.max_batch_agents)
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
             return self.run_padded(_padded([scenes[i] for i in chunk], module_mask))
