@@ -406,11 +406,11 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                                   f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
         return ids, positions
 
-    def observe(session, body: SnapshotRequest, ids: list[str], positions: np.ndarray
-                ) -> None:
+    def observe(session, body: SnapshotRequest, ids: list[str], positions: np.ndarray,
+                histories: list[list[tuple[float, float, float]]]) -> None:
         """Apply a checked snapshot; if the tracker refuses it (a Problem), nothing changed."""
         try:
-            session.observe(body.timestamp, ids, positions)
+            session.observe(body.timestamp, ids, positions, histories)
         except ValueError as error:
             raise invalid("agents", str(error)) from error
         if body.obstacles is not None:
@@ -438,7 +438,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         both run at once (the tracker's update and estimate are about a millisecond of a
         20-agent snapshot)."""
         ids, positions = refusal(session, body)
-        tracks = tracks_from(ids, session.histories_with(body.timestamp, ids, positions))
+        histories = session.histories_with(body.timestamp, ids, positions)
+        tracks = tracks_from(ids, histories)
         obstacles = body.obstacles if body.obstacles is not None else session.obstacles
         scene_body = body.model_copy(update={"obstacles": obstacles})
         mask = inference.module_mask(body.modules)
@@ -450,7 +451,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
         pending = None if reads_imm_goals(engine) else queued(None)
         try:
-            observe(session, body, ids, positions)
+            observe(session, body, ids, positions, histories)
             estimate = session.tracker.estimate(ids)
             if pending is None:
                 pending = queued(estimate)
@@ -577,12 +578,13 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         built = scenes_of([scene_request(tracks, now, body, estimate) for
                            body, (tracks, now), estimate in
                            zip(bodies, parsed, estimates, strict=True)], engine)
+        masks = [inference.module_mask(body.modules) for body in bodies]
         pending: list[tuple[list[int], Any]] = []
         predictions: dict[int, Any] = {}
         try:
-            for mask in {inference.module_mask(body.modules) for body in bodies}:
-                picked = [i for i, scene in enumerate(built) if scene is not None
-                          and inference.module_mask(bodies[i].modules) == mask]
+            for mask in set(masks):
+                picked = [i for i, scene in enumerate(built)
+                          if scene is not None and masks[i] == mask]
                 pending.append((picked, engine_call(engine, [built[i] for i in picked], mask)))
             if not reads_imm:
                 estimates = estimates_of(bodies, histories, field_of)

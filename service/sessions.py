@@ -41,12 +41,14 @@ class Session:
         return [[*self.histories.get(agent_id, ()), (timestamp, x, y)][-HISTORY_LIMIT:]
                 for agent_id, (x, y) in zip(ids, positions.tolist(), strict=True)]
 
-    def observe(self, timestamp: float, ids: list[str], positions: np.ndarray) -> None:
-        """Apply one snapshot's positions. The tracker checks everything first and changes
-        nothing if it refuses (ValueError), so neither does this."""
+    def observe(self, timestamp: float, ids: list[str], positions: np.ndarray,
+                histories: list[list[tuple[float, float, float]]]) -> None:
+        """Apply one snapshot's positions, with ``histories`` what :meth:`histories_with` gave
+        for them (the caller has already built its scene from them). The tracker checks
+        everything first and changes nothing if it refuses (ValueError), so neither does
+        this."""
         self.tracker.update(ids, positions, timestamp)
-        for agent_id, history in zip(ids, self.histories_with(timestamp, ids, positions),
-                                     strict=True):
+        for agent_id, history in zip(ids, histories, strict=True):
             self.histories[agent_id] = history
         # Tracks the tracker forgot (unseen for forget_after_s) lose their history too.
         tracked = set(self.tracker.ids)

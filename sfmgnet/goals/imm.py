@@ -59,11 +59,6 @@ def symmetric_from_upper(upper: np.ndarray) -> np.ndarray:
     return full.transpose(*range(1, full.ndim), 0).copy().reshape(*upper.shape[1:], 4, 4)
 
 
-def _entry(P_upper: np.ndarray, row: int, col: int) -> np.ndarray:
-    """Entry (row, col) of a component-major covariance (10, ...)."""
-    return P_upper[_UPPER_INDEX[(min(row, col), max(row, col))]]
-
-
 @dataclass
 class IMMState:
     """State of N tracks, each with K mode-matched filters over a 4-d state [x, y, vx, vy].
@@ -264,13 +259,14 @@ def predict_update(
 
     # y = z − H x⁻;  S = H P⁻ Hᵀ + R
     y0, y1 = z[:, 0, None] - x_prior[0], z[:, 1, None] - x_prior[1]
-    s00, s01 = _entry(P_prior, 0, 0) + R[0, 0], _entry(P_prior, 0, 1) + R[0, 1]
-    s10, s11 = _entry(P_prior, 1, 0) + R[1, 0], _entry(P_prior, 1, 1) + R[1, 1]
+    # P⁻ Hᵀ: the first two columns of P⁻, (4, N, K) each; H P⁻ Hᵀ their first two rows
+    column0, column1 = P_prior[_COLUMN0], P_prior[_COLUMN1]
+    s00, s01 = column0[0] + R[0, 0], column1[0] + R[0, 1]
+    s10, s11 = column0[1] + R[1, 0], column1[1] + R[1, 1]
     # S⁻¹ of a 2×2 in closed form: [[s11, −s01], [−s10, s00]] / det
     det = s00 * s11 - s01 * s10
     i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
-    # K = P⁻ Hᵀ S⁻¹, with P⁻ Hᵀ the first two columns of P⁻ (4, N, K) each
-    column0, column1 = P_prior[_COLUMN0], P_prior[_COLUMN1]
+    # K = P⁻ Hᵀ S⁻¹
     gain0, gain1 = column0 * i00 + column1 * i10, column0 * i01 + column1 * i11
     x_post = x_prior + gain0 * y0 + gain1 * y1
     # P = (I − KH) P⁻: for the optimal gain this equals filterpy's Joseph form
