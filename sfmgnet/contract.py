@@ -22,6 +22,9 @@ SIM_STEP_S: Final = 0.1
 #: Annotation step of the ETH/UCY recordings [s], and the step of every predicted horizon.
 ANNOTATION_STEP_S: Final = 0.4
 
+#: Internal integration steps per annotation (and output) step: 0.4 s / 0.1 s.
+SIM_STEPS_PER_ANNOTATION: Final = round(ANNOTATION_STEP_S / SIM_STEP_S)
+
 #: Predicted steps of a horizon (4.8 s at ``ANNOTATION_STEP_S``).
 HORIZON_STEPS: Final = 12
 

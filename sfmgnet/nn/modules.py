@@ -27,14 +27,19 @@ from typing import Final
 import torch
 from torch import Tensor, nn
 
+from sfmgnet.config import SFMGParams
 from sfmgnet.nn.features import NEIGHBOUR_SLOTS, WINDOW_STEPS, AgentFeatures
+from sfmgnet.physics.integrate import State
+from sfmgnet.physics.rollout import RolloutStart
 
 #: Module order on the module-mask and force axes: goal (net1), obstacle (net2),
 #: pedestrian (net3), group (net4).
 MODULES: Final = ("goal", "obstacle", "pedestrian", "group")
 
-#: Module masks of the ablations of Table 2.
+#: Module masks of the ablations of Table 2, and "kinematic", every force off (the real-data
+#: model's floor: constant velocity from its estimate).
 ABLATIONS: Final = {
+    "kinematic": (0.0, 0.0, 0.0, 0.0),
     "att": (1.0, 0.0, 0.0, 0.0),
     "abr": (1.0, 1.0, 0.0, 0.0),
     "abrpr": (1.0, 1.0, 1.0, 0.0),
@@ -232,7 +237,13 @@ class SFMGNet(nn.Module):
 
     ``forward`` returns (S, A, 5, 2): goal, obstacle, pedestrian, group and total [m/s²]
     (``contract.PREDICTED_FORCES`` order), zero for padded agents and switched-off modules.
+    The total is the recombination (Eq. 15) of the four, not their sum.
     """
+
+    #: The architecture name weights files and cards carry (the paper's, synthetic-trained).
+    architecture: Final = "synthetic"
+    #: Window positions at 0.1 s the model reads (0.9 s).
+    window_steps: Final = WINDOW_STEPS
 
     def __init__(self) -> None:
         super().__init__()
@@ -248,6 +259,21 @@ class SFMGNet(nn.Module):
                                self.group(f)], dim=2)
         stacked = stacked * module_mask.to(stacked.dtype)[:, None]
         return torch.where(f.agent_mask[..., None, None], stacked, 0.0)
+
+    def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
+        """The rollout's start: the window's last position and displacement over ``dt_s``, the
+        speed clamped at ``params.max_speed_factor`` × the window's mean speed (the
+        simulator's 1.3 v⁰, with v⁰ read from the observed motion)."""
+        velocity = (window[:, :, -1] - window[:, :, -2]) / dt_s
+        mean_speed = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1],
+                                              dim=-1).mean(dim=-1) / dt_s
+        return RolloutStart(State(window[:, :, -1], velocity),
+                            params.max_speed_factor * mean_speed, None)
+
+    def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
+                       context: Tensor | None) -> Tensor:
+        """``forward``: the paper's network reads only its features."""
+        return self(f, module_mask)
 
     def forward(self, f: AgentFeatures, module_mask: Tensor) -> Tensor:
         modules = self.forces(f, module_mask)

@@ -9,19 +9,40 @@ a quarter of the work, at a measured cost in accuracy (docs/benchmarks.md)."""
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import torch
 from torch import Tensor
 
 from sfmgnet.config import SFMGParams
-from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, SIM_STEP_S
-from sfmgnet.nn.features import scene_features, scene_statics
-from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.contract import HORIZON_STEPS, SIM_STEP_S, SIM_STEPS_PER_ANNOTATION
+from sfmgnet.nn.features import AgentFeatures, scene_features, scene_statics
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.physics.integrate import Integrator, State
-from sfmgnet.physics.rollout import Rollout, rollout
+from sfmgnet.physics.rollout import Rollout, RolloutStart, rollout
 
 #: Internal steps per output (0.4 s / 0.1 s).
-STEPS_PER_OUTPUT = round(ANNOTATION_STEP_S / SIM_STEP_S)
+STEPS_PER_OUTPUT = SIM_STEPS_PER_ANNOTATION
+
+
+class RolloutNetwork(Protocol):
+    """What the rollout needs of a network: the paper's
+    :class:`~sfmgnet.nn.modules.SFMGNet` and the real-data
+    :class:`~sfmgnet.nn.calibrated.CalibratedSFMGNet` both are one."""
+
+    #: "synthetic" or "calibrated".
+    architecture: str
+    #: Window positions at 0.1 s it reads.
+    window_steps: int
+
+    def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
+        """Start state, speed clamp and context of every agent, from its window."""
+        ...
+
+    def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
+                       context: Tensor | None) -> Tensor:
+        """(S, A, 5, 2): goal, obstacle, pedestrian, group and total [m/s²]."""
+        ...
 
 
 class WindowedNetworkAcceleration:
@@ -30,10 +51,12 @@ class WindowedNetworkAcceleration:
     evaluates the network on it every ``evaluate_every``-th call, returning the last
     evaluation's accelerations in between."""
 
-    def __init__(self, net: SFMGNet, window: Tensor, agent_mask: Tensor, goal: Tensor,
+    def __init__(self, net: RolloutNetwork, window: Tensor, agent_mask: Tensor, goal: Tensor,
                  group_id: Tensor, obstacles: Obstacles, module_mask: Tensor,
-                 params: SFMGParams, dt_s: float, evaluate_every: int = 1) -> None:
+                 params: SFMGParams, dt_s: float, evaluate_every: int = 1,
+                 context: Tensor | None = None) -> None:
         self.net, self.window, self.goal, self.module_mask = net, window, goal, module_mask
+        self.context = context
         self.statics = scene_statics(agent_mask, group_id, obstacles, window.dtype)
         self.params, self.dt_s = params, dt_s
         self.evaluate_every = evaluate_every
@@ -51,13 +74,14 @@ class WindowedNetworkAcceleration:
                 self._unseen = []
             features = scene_features(self.window, self.goal, self.statics,
                                       self.params.fov_half_angle_rad, self.dt_s)
-            self._held = self.net(features, self.module_mask)
+            self._held = self.net.rollout_forces(features, self.module_mask, state,
+                                                 self.context)
         self._calls += 1
         return self._held
 
 
 def network_rollout(
-    net: SFMGNet,
+    net: RolloutNetwork,
     window: Tensor,
     agent_mask: Tensor,
     goal: Tensor,
@@ -73,12 +97,13 @@ def network_rollout(
 ) -> Rollout:
     """Predict every agent of every scene.
 
-    The start velocity is the window's last displacement over ``dt_s``; speeds are clamped at
-    ``max_speed_factor`` × the window's mean speed (the simulator's 1.3 v⁰, with v⁰ read from
-    the observed motion).
+    The start state, speed clamp and context are the network's (``net.start``): for the
+    paper's model the window's last displacement and 1.3 × its mean speed, for the calibrated
+    model its estimate from the whole track.
 
     Args:
-        window: (S, A, n, 2) observed positions at ``dt_s`` [m]; agent_mask: (S, A) bool.
+        window: (S, A, n, 2) observed positions at ``dt_s`` [m], n = ``net.window_steps``;
+            agent_mask: (S, A) bool.
         goal: (S, A, 2) goal points [m] (e.g. the IMM's); group_id: (S, A), −1 for none.
         module_mask: (4,) 1/0 per module (goal, obstacle, pedestrian, group).
         evaluate_every: internal steps per network evaluation, a divisor of ``output_every``
@@ -92,12 +117,10 @@ def network_rollout(
     if evaluate_every < 1 or output_every % evaluate_every:
         raise ValueError(f"evaluate_every must be a positive divisor of output_every "
                          f"({output_every}), got {evaluate_every}")
-    velocity = (window[:, :, -1] - window[:, :, -2]) / dt_s
-    mean_speed = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1], dim=-1).mean(
-        dim=-1) / dt_s
+    start = net.start(window, dt_s, params)
     model = WindowedNetworkAcceleration(net, window, agent_mask, goal, group_id, obstacles,
-                                        module_mask, params, dt_s, evaluate_every)
-    return rollout(State(window[:, :, -1], velocity), model,
-                   max_speed=params.max_speed_factor * mean_speed, agent_mask=agent_mask,
+                                        module_mask, params, dt_s, evaluate_every,
+                                        start.context)
+    return rollout(start.state, model, max_speed=start.max_speed, agent_mask=agent_mask,
                    n_outputs=n_outputs, output_every=output_every, dt_s=dt_s,
                    integrator=integrator)

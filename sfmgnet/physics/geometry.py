@@ -355,12 +355,14 @@ def rotation_into_view(
     # sin(θ − θ₀) = |h × t| cos θ₀ − (h · t) sin θ₀. It is well conditioned everywhere, at 0
     # and π too, where acos of a float32 cosine is off by up to 3.5e-4 rad; what remains is
     # (θ − θ₀)³/6 < 1e-11 rad, so torch and ONNX Runtime agree although their float32 acos
-    # kernels may differ by an ulp.
-    angle = torch.acos(cos_angle.to(torch.float32)).to(cos_angle.dtype)
-    if cos_angle.dtype == torch.float64:
-        # h × t = h · (t_y, −t_x), the quarter turn as one constant matmul.
-        quarter_turn = torch.tensor([[0.0, -1.0], [1.0, 0.0]], dtype=cos_angle.dtype,
-                                    device=cos_angle.device)
-        sin_angle = (heading * torch.matmul(target_direction, quarter_turn)).sum(-1).abs()
-        angle = angle + (sin_angle * torch.cos(angle) - cos_angle * torch.sin(angle))
+    # kernels may differ by an ulp. θ₀ carries no gradient (acos' derivative is infinite at 0
+    # and π, where a walker heading straight at its group is): the correction carries the
+    # exact derivative, |h × t|' cos θ₀ − (h · t)' sin θ₀, so training through a rollout gets
+    # finite gradients.
+    angle = torch.acos(cos_angle.detach().to(torch.float32)).to(cos_angle.dtype)
+    # h × t = h · (t_y, −t_x), the quarter turn as one constant matmul.
+    quarter_turn = torch.tensor([[0.0, -1.0], [1.0, 0.0]], dtype=cos_angle.dtype,
+                                device=cos_angle.device)
+    sin_angle = (heading * torch.matmul(target_direction, quarter_turn)).sum(-1).abs()
+    angle = angle + (sin_angle * torch.cos(angle) - cos_angle * torch.sin(angle))
     return torch.relu(angle - fov_half_angle_rad)

@@ -19,6 +19,21 @@ from sfmgnet.physics.integrate import Integrator, SemiImplicitEuler, State
 AccelerationModel = Callable[[State], Tensor]
 
 
+class RolloutStart(NamedTuple):
+    """Where a rollout starts and what bounds it.
+
+    Attributes:
+        state: positions (S, A, 2) [m] and velocities (S, A, 2) [m/s] at "now".
+        max_speed: (S, A) speed clamp [m/s].
+        context: what the acceleration model needs throughout the rollout and computes once
+            from the observed track (for example each agent's desired speed), or None.
+    """
+
+    state: State
+    max_speed: Tensor
+    context: Tensor | None
+
+
 class Rollout(NamedTuple):
     """Sampled outputs of a rollout, at every ``output_every``-th internal step.
 
