@@ -88,7 +88,7 @@ def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
     }
     print(f"{path}: network every {results['network_update_s']} s, {results['nodes']} nodes")
     for n_agents in (1, 10, 20, 50, 100):
-        batch = example_inputs(1, n_agents, 4, 2, seed=n_agents)
+        batch = example_inputs(1, n_agents, 4, 2, seed=n_agents, window_steps=engine.window_steps)
         tensors = tuple(torch.from_numpy(batch[name]) for name in INPUT_NAMES)
         ort_samples = timed(lambda b=batch: engine.run_padded(b), 200 if n_agents <= 20 else 50)
 
@@ -107,7 +107,8 @@ def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
               f"ms, {row['speedup']:.1f}x, {row['mflop']:.1f} MFLOP")
     throughput = {}
     for per_batch in (50, 200):
-        batches = [example_inputs(per_batch, 20, 4, 2, seed=i) for i in range(1000 // per_batch)]
+        batches = [example_inputs(per_batch, 20, 4, 2, seed=i, window_steps=engine.window_steps)
+                   for i in range(1000 // per_batch)]
         started = time.perf_counter()
         for batch in batches:
             engine.run_padded(batch)
@@ -116,7 +117,8 @@ def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
             "seconds": seconds, "agent_horizons_per_s": 20_000 / seconds}
         print(f"  1000 scenes x 20 agents, batches of {per_batch} on one thread: "
               f"{seconds:.2f} s, {20_000 / seconds:.0f} agent-horizons/s")
-    scenes = [s for i in range(20) for s in scenes_of(example_inputs(50, 20, 4, 2, seed=i))]
+    scenes = [s for i in range(20) for s in scenes_of(example_inputs(
+        50, 20, 4, 2, seed=i, window_steps=engine.window_steps))]
     engine.predict(scenes[:100])  # warm every thread
     started = time.perf_counter()
     engine.predict(scenes)

@@ -49,6 +49,7 @@ class ConstantVelocityEngine:
 
     def __init__(self) -> None:
         self.card = {"version": "cv", "goal_source": "heading3"}
+        self.window_steps = 10
         self.sha256 = "0" * 64
         self.ready = True
 

@@ -30,9 +30,7 @@ from sfmgnet.engine_contract import (
     OUTPUT_STEP_S,
     contract_description,
 )
-from sfmgnet.nn.features import WINDOW_STEPS
-from sfmgnet.nn.modules import SFMGNet
-from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
 from sfmgnet.physics.forces import Obstacles
 
 #: ONNX opset of the exported graph.
@@ -47,7 +45,7 @@ class RolloutGraph(nn.Module):
     :func:`sfmgnet.nn.rollout.network_rollout`); a graph's card records it.
     """
 
-    def __init__(self, net: SFMGNet, params: SFMGParams | None = None,
+    def __init__(self, net: RolloutNetwork, params: SFMGParams | None = None,
                  evaluate_every: int = 1) -> None:
         super().__init__()
         self.net = net.eval()
@@ -65,17 +63,18 @@ class RolloutGraph(nn.Module):
 
 
 def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int,
-                   seed: int = 0) -> dict[str, np.ndarray]:
+                   seed: int = 0, window_steps: int = 10) -> dict[str, np.ndarray]:
     """A random but plausible batch in the graph's input format: walkers at 0.5–1.8 m/s in a
-    10 m square, a third of them in groups, random walls and pillars."""
+    10 m square, a third of them in groups, random walls and pillars; windows of
+    ``window_steps`` positions at 0.1 s with 1 cm of noise."""
     rng = np.random.default_rng(seed)
     start = rng.uniform(-5, 5, (n_scenes, n_agents, 1, 2))
     speed = rng.uniform(0.5, 1.8, (n_scenes, n_agents, 1, 1))
     angle = rng.uniform(-np.pi, np.pi, (n_scenes, n_agents, 1, 1))
     heading = np.concatenate([np.cos(angle), np.sin(angle)], axis=-1)
-    t = (np.arange(WINDOW_STEPS) * SIM_STEP_S)[None, None, :, None]
+    t = (np.arange(window_steps) * SIM_STEP_S)[None, None, :, None]
     window = start + speed * heading * t + rng.normal(0, 0.01, (n_scenes, n_agents,
-                                                                 WINDOW_STEPS, 2))
+                                                                 window_steps, 2))
     goal = window[:, :, -1] + 10.0 * heading[:, :, 0]
     group_id = np.where(rng.random((n_scenes, n_agents)) < 0.33,
                         rng.integers(0, 3, (n_scenes, n_agents)), -1)
@@ -100,7 +99,7 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
 
 def graph_for_card(card: dict[str, Any]) -> RolloutGraph:
     """The torch reference of an exported graph, from its model card (weights and rate)."""
-    from sfmgnet.evaluate.network_predictor import load_network
+    from sfmgnet.nn.weights import load_network
 
     return RolloutGraph(load_network(Path(card["weights"])),
                         evaluate_every=int(card.get("evaluate_every", 1)))
@@ -124,11 +123,11 @@ def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None,
         evaluate_every: internal steps per network evaluation (1 = every 0.1 s, as trained;
             4 = once per 0.4 s output step).
     """
-    from sfmgnet.evaluate.network_predictor import load_network
+    from sfmgnet.nn.weights import load_network
 
     net = load_network(weights)
     graph = RolloutGraph(net, evaluate_every=evaluate_every)
-    example = example_inputs(2, 5, 3, 1)
+    example = example_inputs(2, 5, 3, 1, window_steps=net.window_steps)
     out.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # tracer warnings on shape-constant Python ints
@@ -146,14 +145,16 @@ def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None,
         "dt_s": str(SIM_STEP_S),
         "output_step_s": str(OUTPUT_STEP_S),
         "horizon_steps": str(HORIZON_STEPS),
-        "window_steps": str(WINDOW_STEPS),
+        "window_steps": str(net.window_steps),
+        "architecture": net.architecture,
         "evaluate_every": str(evaluate_every),
         "network_update_s": str(round(evaluate_every * SIM_STEP_S, 6)),
-        "input_contract": json.dumps(contract_description()),
+        "input_contract": json.dumps(contract_description(net.window_steps)),
     }
     onnx.helper.set_model_props(model, metadata)
     model.producer_name = "sfmgnet"
-    model.doc_string = ("SFMGNet rollout: features, modules, recombination and 48 steps of "
+    model.doc_string = (f"SFMGNet rollout ({net.architecture}): features, modules, "
+                        "recombination and 48 steps of "
                         f"0.1 s integration in one graph, the network evaluated every "
                         f"{metadata['network_update_s']} s.")
     onnx.save(model, str(out))

@@ -30,8 +30,8 @@ def compare(graph: RolloutGraph, engine: Engine, batches: Iterable[dict[str, np.
     return {**worst, "scenes": scenes, "agents": agents}
 
 
-def random_batches(n_scenes: int, seed: int = 0, scenes_per_batch: int = 20
-                   ) -> Iterable[dict[str, np.ndarray]]:
+def random_batches(n_scenes: int, seed: int = 0, scenes_per_batch: int = 20,
+                   window_steps: int = 10) -> Iterable[dict[str, np.ndarray]]:
     """``n_scenes`` random scenes in batches of varied shape: A from 1 to 40, M from 0 to 6,
     C from 0 to 3 (A = 1 and M = C = 0 included), some with everyone in one group."""
     rng = np.random.default_rng(seed)
@@ -41,7 +41,8 @@ def random_batches(n_scenes: int, seed: int = 0, scenes_per_batch: int = 20
         count = min(scenes_per_batch, n_scenes - done)
         a, m, c = shapes.pop(0) if shapes else (int(rng.integers(1, 41)), int(rng.integers(0, 7)),
                                                 int(rng.integers(0, 4)))
-        batch = example_inputs(count, a, m, c, seed=int(rng.integers(1 << 31)))
+        batch = example_inputs(count, a, m, c, seed=int(rng.integers(1 << 31)),
+                               window_steps=window_steps)
         if rng.random() < 0.2:
             batch["group_id"][:] = 0  # all agents of each scene in one group
         if rng.random() < 0.2:

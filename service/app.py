@@ -374,7 +374,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     def scenes_of(requests: list, engine: Engine) -> list:
         """The engine scenes of ``requests`` (None stays None), built in one call."""
         built = iter(inference.build_scenes([r for r in requests if r is not None],
-                                            goal_source(engine)))
+                                            goal_source(engine), engine.window_steps))
         return [None if r is None else next(built) for r in requests]
 
     v1 = [Depends(authorized)]

@@ -66,8 +66,10 @@ class SceneRequest:
     estimate: GoalEstimate | None
 
 
-def build_scenes(requests: Sequence[SceneRequest], goal_source: str) -> list[SceneInput]:
-    """The engine's scenes, every track of every scene resampled in one call.
+def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
+                 window_steps: int) -> list[SceneInput]:
+    """The engine's scenes, every track of every scene resampled in one call onto the
+    graph's window of ``window_steps`` positions at 0.1 s.
 
     The goal point lies ``GOAL_DISTANCE_M`` along the goal direction: the IMM's e_α where
     ``goal_source`` is "imm" and the tracker has it, else the observed heading.
@@ -88,7 +90,7 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str) -> list[Sce
     positions[row, column] = np.concatenate([t.positions for t in tracks])
     known[row, column] = True
     now = np.repeat([r.now_s for r in requests], [len(r.tracks) for r in requests])
-    windows = resample_windows(times, positions, known, now)
+    windows = resample_windows(times, positions, known, now, window_steps)
     directions = heading_directions(times, positions, known, now, HEADING_SPAN_S[goal_source])
     scenes, start = [], 0
     for request in requests:

@@ -42,7 +42,8 @@ class SceneInput:
     """One scene in world coordinates [m].
 
     Attributes:
-        window: (A, n, 2) each agent's last n = 10 positions at 0.1 s steps, the last "now".
+        window: (A, n, 2) each agent's last n positions at 0.1 s steps, the last "now" (n is
+            the graph's ``Engine.window_steps``).
         goal: (A, 2) goal point of each agent.
         group_id: (A,) int group within the scene, −1 for none (None: nobody grouped).
         segments: (M, 2, 2) wall segments (None: none); circles: (C, 3) ``(x, y, r)``.
@@ -78,9 +79,9 @@ def card_path_for(model_path: Path) -> Path:
     return model_path.with_suffix(".json")
 
 
-def _check_scene(index: int, scene: SceneInput) -> None:
+def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
     a = scene.n_agents
-    expected = {"window": (a, WINDOW_STEPS, 2), "goal": (a, 2)}
+    expected = {"window": (a, window_steps, 2), "goal": (a, 2)}
     if scene.group_id is not None:
         expected["group_id"] = (a,)
     for name, shape in expected.items():
@@ -96,11 +97,11 @@ def _check_scene(index: int, scene: SceneInput) -> None:
                              f"expected (n, {', '.join(map(str, tail))})")
 
 
-def pad_scenes(scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES
-               ) -> dict[str, np.ndarray]:
+def pad_scenes(scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES,
+               window_steps: int = WINDOW_STEPS) -> dict[str, np.ndarray]:
     """Stack scenes into one padded batch in the graph's input format."""
     for i, scene in enumerate(scenes):
-        _check_scene(i, scene)
+        _check_scene(i, scene, window_steps)
     return _padded(scenes, module_mask)
 
 
@@ -111,7 +112,7 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
     m = max((0 if s.segments is None else len(s.segments)) for s in scenes)
     c = max((0 if s.circles is None else len(s.circles)) for s in scenes)
     batch = {
-        "window": np.zeros((n, a, WINDOW_STEPS, 2), np.float64),
+        "window": np.zeros((n, a, scenes[0].window.shape[1], 2), np.float64),
         "agent_mask": np.zeros((n, a), bool),
         "goal": np.zeros((n, a, 2), np.float64),
         "group_id": np.full((n, a), -1, np.int64),
@@ -213,7 +214,11 @@ class Engine:
         if self.card.get("onnx_sha256") != digest:
             raise ModelCardError(f"model card {card_path} names sha256 "
                                  f"{self.card.get('onnx_sha256')}, but {model_path} has {digest}")
-        if self.card.get("contract") != contract_description():
+        contract = self.card.get("contract")
+        #: Window positions at 0.1 s the graph reads.
+        self.window_steps = int(contract.get("window_steps", WINDOW_STEPS)
+                                if isinstance(contract, dict) else WINDOW_STEPS)
+        if contract != contract_description(self.window_steps):
             raise ModelCardError(f"model card {card_path}: its input contract differs from this "
                                  "code's (export the model again)")
         options = ort.SessionOptions()
@@ -245,7 +250,7 @@ class Engine:
         started = time.perf_counter()
         rng = np.random.default_rng(0)
         for n_agents in (1, 20):
-            window = np.cumsum(rng.normal(0, 0.1, (n_agents, WINDOW_STEPS, 2)), axis=1)
+            window = np.cumsum(rng.normal(0, 0.1, (n_agents, self.window_steps, 2)), axis=1)
             self.predict([SceneInput(window, window[:, -1] + 5.0)])
         self.ready = True
         return time.perf_counter() - started
@@ -261,7 +266,7 @@ class Engine:
         if not scenes:
             return []
         for i, scene in enumerate(scenes):  # errors name the caller's index, not a chunk's
-            _check_scene(i, scene)
+            _check_scene(i, scene, self.window_steps)
         chunks = chunk_scenes([scene.n_agents for scene in scenes], self.parallel_calls,
                               self.max_batch_agents)
 

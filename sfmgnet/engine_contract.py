@@ -12,7 +12,9 @@ from typing import Final
 
 from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, PREDICTED_FORCES, SIM_STEP_S
 
-#: Positions in the observation window (n), at ``SIM_STEP_S``.
+#: Positions in the observation window (n) at ``SIM_STEP_S`` of the paper's synthetic-trained
+#: model (0.9 s); a graph's own n is its card's ``contract.window_steps`` (the real-data model
+#: reads 29: the whole 2.8 s observed track).
 WINDOW_STEPS: Final = 10
 #: Step of the returned horizon [s].
 OUTPUT_STEP_S: Final = ANNOTATION_STEP_S
@@ -20,7 +22,7 @@ OUTPUT_STEP_S: Final = ANNOTATION_STEP_S
 #: name → (shape, dtype, meaning), in the graph's input order.
 INPUTS: Final = {
     "window": ("S, A, n, 2", "float64",
-               f"last {WINDOW_STEPS} positions of each agent at {SIM_STEP_S} s steps [m]"),
+               f"last n positions of each agent at {SIM_STEP_S} s steps, the last one now [m]"),
     "agent_mask": ("S, A", "bool", "True for real agents, False for padding"),
     "goal": ("S, A, 2", "float64", "goal point of each agent [m]"),
     "group_id": ("S, A", "int64", "group of each agent within its scene, -1 for none"),
@@ -49,8 +51,9 @@ DYNAMIC_AXES: Final = {
 }
 
 
-def contract_description() -> dict[str, object]:
-    """The contract as JSON-ready data (stored in the graph's metadata and the model card)."""
+def contract_description(window_steps: int = WINDOW_STEPS) -> dict[str, object]:
+    """The contract of a graph whose window holds ``window_steps`` positions, as JSON-ready
+    data (stored in the graph's metadata and the model card)."""
     return {
         "inputs": {k: {"shape": s, "dtype": d, "meaning": m} for k, (s, d, m) in INPUTS.items()},
         "outputs": {k: {"shape": s, "dtype": d, "meaning": m}
@@ -58,6 +61,6 @@ def contract_description() -> dict[str, object]:
         "dt_s": SIM_STEP_S,
         "output_step_s": OUTPUT_STEP_S,
         "horizon_steps": HORIZON_STEPS,
-        "window_steps": WINDOW_STEPS,
+        "window_steps": window_steps,
         "forces": list(PREDICTED_FORCES),
     }
