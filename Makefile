@@ -8,7 +8,8 @@ BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench-sim bench-imm bench-engine bench-service bench-load export openapi clean
+.PHONY: run test lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
+	export openapi clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,6 +44,18 @@ bench-service: $(STAMP)
 # ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.
 bench-load: $(STAMP)
 	$(BIN)/python benchmarks/bench_load.py --rate 200 --sessions 100 --seconds 60 $(ARGS)
+
+# The shipped real-data model: trained on all three real scenes from the synthetic-trained
+# modules (about 8 min on 2 cores), then `make export`.
+REAL_SCENES ?= eth,zara01,univ
+train-real: $(STAMP)
+	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --init models/sfmgnet-synthetic.pt \
+		--out models
+
+# Leave one scene out: each scene scored by a model trained on the others (about 30 min).
+loso: $(STAMP)
+	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
+		--out runs/loso --json runs/loso.json
 
 # Re-export the shipped weights (parity checked against torch; needs the data for eth).
 export: $(STAMP)

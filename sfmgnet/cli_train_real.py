@@ -1,0 +1,125 @@
+"""``sfmgnet train --real-scenes``: the calibrated model on real tracks, and ``--loso``, the
+leave-one-scene-out table. Its arguments are defined here, beside the code that reads them;
+``sfmgnet.cli`` adds them to the ``train`` subcommand."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+logger = logging.getLogger("sfmgnet")
+
+
+def add_real_arguments(train: argparse.ArgumentParser, name_list: Any, positive_int: Any,
+                       positive_float: Any, non_negative_float: Any) -> None:
+    """The real-data options of ``sfmgnet train``."""
+    real = train.add_argument_group(
+        "real scenes", "train the calibrated model end to end through the rollout on real "
+        "recordings (instead of the staged synthetic training)")
+    real.add_argument("--real-scenes", type=name_list, default=None,
+                      help="train on these real scenes, e.g. eth,zara01,univ")
+    real.add_argument("--loso", action="store_true",
+                      help="leave one scene out: for each of --real-scenes, train on the "
+                           "others and evaluate on it; print the table (writes no shipped "
+                           "weights; the fold models go under --out/<scene>/)")
+    real.add_argument("--data-root", type=Path, default=None,
+                      help="OpenTraj-layout data root (default: $SFMGNET_DATA)")
+    real.add_argument("--steps", type=positive_int, default=400, help="optimiser steps")
+    real.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate")
+    real.add_argument("--fde-weight", type=non_negative_float, default=0.5,
+                      help="loss = ADE + this × FDE")
+    real.add_argument("--entries-per-scene", type=positive_int, default=12,
+                      help="scene entries (start frames) from each training scene per step")
+    real.add_argument("--validate-every", type=positive_int, default=50)
+    real.add_argument("--learn-modules", action="store_true",
+                      help="also train net2-net4's own weights (default: their strengths)")
+    real.add_argument("--no-augment", action="store_true",
+                      help="no random rotation and mirroring")
+    real.add_argument("--synthetic-model", type=Path, default=Path("models/sfmgnet-synthetic.pt"),
+                      help="the paper's synthetic-trained weights, the --loso table's "
+                           "sfmgnet-synthetic column")
+    real.add_argument("--json", type=Path, default=None, help="write the --loso results here")
+
+
+def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
+                   data_root: Path) -> None:
+    """Train the calibrated model on ``args.real_scenes`` (or run ``--loso``)."""
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.harness import format_collision_table, format_table
+    from sfmgnet.evaluate.windows import scene_windows
+    from sfmgnet.train.calibrate import (
+        leave_one_scene_out,
+        train_real_model,
+        write_real_model,
+    )
+    from sfmgnet.train.real import RealTrainConfig
+
+    if args.init is not None and not args.init.is_file():
+        raise command_error(f"--init: no such file: {args.init}")
+    scenes = {}
+    for name in args.real_scenes:
+        try:
+            scenes[name] = scene_windows(load_scene(data_root, name))
+        except SceneUnavailableError as error:
+            raise command_error(f"--real-scenes: {error}") from error
+    config = RealTrainConfig(steps=args.steps, entries_per_scene=args.entries_per_scene,
+                             lr=args.lr, fde_weight=args.fde_weight,
+                             validate_every=args.validate_every,
+                             learn_modules=args.learn_modules, augment=not args.no_augment,
+                             seed=args.seed)
+
+    def progress(entry: dict[str, Any]) -> None:
+        if not args.quiet:
+            print(f"step {entry['step']}: train loss {entry['train_loss']:.4f}, validation "
+                  f"{entry['validation_loss']:.4f}", flush=True)
+
+    try:
+        if args.loso:
+            results = leave_one_scene_out(scenes, args.init, config,
+                                          _loso_baselines(args, command_error), args.out,
+                                          progress)
+        else:
+            result, source, losses = train_real_model(scenes, args.init, config, progress)
+            card = write_real_model(result, source, losses, scenes, args.init, config,
+                                    args.out)
+    except ValueError as error:
+        raise command_error(str(error)) from error
+    if not args.loso:
+        print(f"wrote {args.out}/sfmgnet.pt ({card['parameters']} parameters) and its card; "
+              f"goal source {source}, best step {card['best_step']}, {card['seconds']:.0f} s")
+        print("learned constants: " + ", ".join(f"{k} {v:.3f}"
+                                                for k, v in card["constants"].items()))
+        return
+    print("LEAVE-ONE-SCENE-OUT: each scene scored by a model trained on the others only")
+    print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
+    print(format_table(results))
+    print()
+    print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
+    print(format_collision_table(results))
+    for scene, fold in results["folds"].items():
+        print(f"fold {scene}: trained on {', '.join(fold['training_scenes'])}, goal source "
+              f"{fold['goal_source']}, best step {fold['best_step']}, {fold['seconds']:.0f} s; "
+              + ", ".join(f"{k} {v:.3f}" for k, v in fold["constants"].items()))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def _loso_baselines(args: argparse.Namespace, command_error: type[Exception]) -> list[Any]:
+    """cv, cv3 and, where its weights are, the paper's synthetic-trained model."""
+    from sfmgnet.evaluate.network_predictor import network_predictors
+    from sfmgnet.evaluate.predictors import baseline_predictors
+
+    known = baseline_predictors()
+    predictors = [known["cv"], known["cv3"]]
+    if args.synthetic_model.is_file():
+        try:
+            synthetic = network_predictors(args.synthetic_model, prefix="sfmgnet-synthetic")
+        except ValueError as error:
+            raise command_error(f"--synthetic-model: {error}") from error
+        predictors.append(synthetic["sfmgnet-synthetic"])
+    return predictors

@@ -1,0 +1,194 @@
+"""`sfmgnet train --real-scenes`: the calibrated model trained on real scenes, its card, and
+the leave-one-scene-out protocol (each scene scored only by a model that never saw it)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+import sfmgnet
+from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.contract import GOAL_SOURCES
+from sfmgnet.evaluate.harness import evaluate
+from sfmgnet.evaluate.network_predictor import (
+    ABLATION_SUFFIXES,
+    KINEMATIC_SUFFIX,
+    SFMGNetPredictor,
+)
+from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
+from sfmgnet.evaluate.windows import WindowBatch
+from sfmgnet.nn.calibrated import CalibratedSFMGNet
+from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.nn.weights import load_network, save_network
+from sfmgnet.train.real import (
+    RealTrainConfig,
+    RealTrainResult,
+    scene_samples,
+    time_split,
+    train_calibrated,
+    validation_errors,
+)
+
+logger = logging.getLogger(__name__)
+
+WEIGHTS_NAME = "sfmgnet.pt"
+CARD_NAME = "sfmgnet.train.json"
+
+
+def initial_network(init: Path | None) -> CalibratedSFMGNet:
+    """The calibrated model around the synthetic-trained modules at ``init`` (the paper's
+    physics as the prior), or around untrained ones.
+
+    Raises:
+        ValueError: ``init`` holds weights that are not the synthetic model's.
+    """
+    if init is None:
+        return CalibratedSFMGNet(SFMGNet())
+    synthetic = load_network(init, torch.float32)
+    if not isinstance(synthetic, SFMGNet):
+        raise ValueError(f"init: {init} holds {synthetic.architecture} weights; the real-data "
+                         "model starts from the synthetic-trained modules")
+    return CalibratedSFMGNet(synthetic)
+
+
+def choose_goal_source(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
+                       config: RealTrainConfig, sources: Sequence[str] = GOAL_SOURCES
+                       ) -> tuple[str, dict[str, float]]:
+    """The goal source with the lowest validation loss on the training scenes' validation
+    parts (scenes weighted equally), and each source's loss."""
+    params = SFMGParams()
+    losses = {}
+    for source in sources:
+        samples = {}
+        for name, windows in scenes.items():
+            _, validation = time_split(windows, config.validation_fraction)
+            samples[name] = scene_samples(windows.select(validation), source,
+                                          net.window_steps)
+        errors = validation_errors(net.float(), samples, params)
+        losses[source] = float(np.mean([e["ade"] + config.fde_weight * e["fde"]
+                                        for e in errors.values()]))
+    best = min(losses, key=losses.__getitem__)
+    return best, losses
+
+
+def train_real_model(scenes: Mapping[str, WindowBatch], init: Path | None,
+                     config: RealTrainConfig,
+                     progress: Callable[[dict[str, Any]], None] | None = None
+                     ) -> tuple[RealTrainResult, str, dict[str, float]]:
+    """Train on ``scenes``, then choose the goal source on their validation parts.
+
+    Returns:
+        (the training result, the chosen goal source, each source's validation loss).
+    """
+    result = train_calibrated(initial_network(init), scenes, config, progress)
+    source, losses = choose_goal_source(result.net, scenes, config)
+    logger.info("goal source chosen on validation: %s (%s)", source, losses)
+    return result, source, losses
+
+
+def windows_sha256(scenes: Mapping[str, WindowBatch]) -> str:
+    """SHA-256 of the training windows' observed and future positions, scene by scene."""
+    digest = hashlib.sha256()
+    for name, windows in scenes.items():
+        digest.update(name.encode())
+        for array in (windows.history, windows.history_mask, windows.future,
+                      windows.future_mask, windows.target_mask):
+            digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+def write_real_model(result: RealTrainResult, goal_source: str,
+                     goal_losses: Mapping[str, float], scenes: Mapping[str, WindowBatch],
+                     init: Path | None, config: RealTrainConfig, out: Path) -> dict[str, Any]:
+    """Save the weights to ``out/sfmgnet.pt`` and their card ``out/sfmgnet.train.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    weights = out / WEIGHTS_NAME
+    save_network(result.net, weights)
+    card = {
+        "model": "sfmgnet",
+        "architecture": result.net.architecture,
+        "code_version": sfmgnet.__version__,
+        "weights_sha256": hashlib.sha256(weights.read_bytes()).hexdigest(),
+        "parameters": sum(p.numel() for p in result.net.parameters()),
+        "training_scenes": list(scenes),
+        "training_data": {"kind": "real", "scenes": list(scenes),
+                          "windows": {name: w.n_windows for name, w in scenes.items()},
+                          "content_sha256": windows_sha256(scenes)},
+        "train_config": config.to_dict(),
+        "initialised_from": None if init is None else {
+            "path": str(init), "sha256": hashlib.sha256(init.read_bytes()).hexdigest()},
+        "goal_source": goal_source,
+        "goal_source_validation_loss": dict(goal_losses),
+        "window_steps": result.net.window_steps,
+        "constants": result.net.constants(),
+        "best_step": result.best_step,
+        "validation": result.validation,
+        "initial_validation": result.initial_validation,
+        "seconds": round(result.seconds, 1),
+    }
+    (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
+    return card
+
+
+def fold_predictors(net: CalibratedSFMGNet, goal_source: str) -> list[Predictor]:
+    """The fold's model and its ablations: sfmgnet, sfmgnet-att, -abr, -abrpr, and
+    -kinematic (every force off: where the error goes without the physics)."""
+    net = net.double().eval()
+    suffixes = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
+    return [SFMGNetPredictor(net, "sfmgnet" + suffix, ablation, goal_config=GoalConfig(),
+                             goal_source=goal_source)
+            for suffix, ablation in suffixes.items()]
+
+
+def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,
+                        config: RealTrainConfig, baselines: Sequence[Predictor] = (),
+                        out: Path | None = None,
+                        progress: Callable[[dict[str, Any]], None] | None = None
+                        ) -> dict[str, Any]:
+    """For each scene, a model trained on the others (settings and goal source chosen on
+    their validation parts) evaluated on it; ``baselines`` (e.g. cv, cv3, the synthetic
+    model) beside it on the same windows.
+
+    Returns:
+        ``sfmgnet evaluate``'s JSON shape over the held-out scenes, with ``"folds"``: per
+        scene, what its model was trained on, its goal source, constants and training time.
+    """
+    if len(scenes) < 2:
+        raise ValueError("scenes: leave-one-scene-out needs at least two scenes")
+    baselines = list(baselines) or [p for name, p in baseline_predictors().items()
+                                    if name in ("cv", "cv3")]
+    merged: dict[str, Any] = {}
+    folds: dict[str, Any] = {}
+    for held_out, windows in scenes.items():
+        started = time.perf_counter()
+        training = {name: w for name, w in scenes.items() if name != held_out}
+        result, source, losses = train_real_model(training, init, config, progress)
+        if out is not None:
+            write_real_model(result, source, losses, training, init, config, out / held_out)
+        fold = evaluate({held_out: windows}, [*baselines, *fold_predictors(result.net, source)])
+        folds[held_out] = {"training_scenes": list(training), "goal_source": source,
+                           "goal_source_validation_loss": losses,
+                           "best_step": result.best_step, "constants": result.net.constants(),
+                           "seconds": round(time.perf_counter() - started, 1)}
+        if not merged:
+            merged = fold
+        else:
+            merged["scenes"].update(fold["scenes"])
+            merged["ground_truth"].update(fold["ground_truth"])
+        logger.info("fold %s: %s", held_out, fold["scenes"][held_out])
+    names = list(next(iter(merged["scenes"].values())))
+    merged["average"] = {name: {metric: float(np.mean([row[name][metric]
+                                                      for row in merged["scenes"].values()]))
+                                for metric in ("ade", "fde")} for name in names}
+    merged["protocol"]["name"] = "leave-one-scene-out"
+    merged["folds"] = folds
+    merged["train_config"] = config.to_dict()
+    return merged

@@ -1,0 +1,94 @@
+"""Real-data training: samples from the observed steps only, an honest time split, a loss that
+goes down, and an export of the result that passes parity."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from model_export.onnx_export import RolloutGraph, export_rollout
+from model_export.parity import compare, random_batches
+from sfmgnet.config import SFMGParams
+from sfmgnet.data import load_scene
+from sfmgnet.engine import Engine
+from sfmgnet.evaluate.windows import scene_windows
+from sfmgnet.nn.calibrated import CalibratedSFMGNet
+from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.nn.weights import load_network, save_network
+from sfmgnet.train.real import (
+    RealTrainConfig,
+    predict,
+    scene_samples,
+    time_split,
+    train_calibrated,
+)
+
+
+def eth(data_root):
+    return scene_windows(load_scene(data_root, "eth"))
+
+
+def test_changing_any_future_annotation_changes_no_input(data_root):
+    windows = eth(data_root).select(np.arange(40))
+    rng = np.random.default_rng(0)
+    moved = replace(windows, future=windows.future + rng.normal(0, 3.0, windows.future.shape),
+                    future_mask=~windows.future_mask)
+    for source in ("heading3", "imm"):
+        a = scene_samples(windows, source, CalibratedSFMGNet.window_steps)
+        b = scene_samples(moved, source, CalibratedSFMGNet.window_steps)
+        for name in a.inputs:
+            assert torch.equal(a.inputs[name], b.inputs[name]), name
+        assert not torch.equal(a.future, b.future)
+    # Neither does the rollout see them: every agent moves under the model alone.
+    net = CalibratedSFMGNet(SFMGNet()).float()
+    a.inputs["module_mask"] = b.inputs["module_mask"] = torch.ones(4)
+    with torch.no_grad():
+        assert torch.equal(predict(net, a, SFMGParams()), predict(net, b, SFMGParams()))
+
+
+def test_time_split_shares_no_annotation(data_root):
+    windows = eth(data_root)
+    train, validation = time_split(windows, 0.2)
+    assert train.sum() > 0.7 * windows.n_scenes and validation.sum() > 0.15 * windows.n_scenes
+    assert not (train & validation).any()
+    stride = 6  # seq_eth: frames per 0.4 s step
+    last_train_frame = windows.start_frame[train].max() + 19 * stride
+    assert last_train_frame < windows.start_frame[validation].min()
+
+
+def test_a_few_steps_lower_the_loss_and_the_result_exports_with_parity(data_root, tmp_path):
+    windows = eth(data_root).select(np.arange(0, 900, 30))  # 30 entries over the recording
+    train, _ = time_split(windows, 0.2)
+    torch.manual_seed(0)
+    # Every training entry in every step, no augmentation: plain gradient descent on one set.
+    config = RealTrainConfig(steps=15, entries_per_scene=int(train.sum()), validate_every=5,
+                             lr=1e-2, augment=False)
+    result = train_calibrated(CalibratedSFMGNet(SFMGNet()), {"eth": windows}, config)
+    losses = result.train_losses
+    assert len(losses) == 15 and np.isfinite(losses).all()
+    assert np.mean(losses[-3:]) < losses[0]
+    assert [entry["step"] for entry in result.history] == [0, 5, 10, 15]
+    weights = tmp_path / "sfmgnet.pt"
+    save_network(result.net, weights)
+    out = tmp_path / "sfmgnet.onnx"
+    metadata = export_rollout(weights, out)
+    assert metadata["architecture"] == "calibrated" and metadata["window_steps"] == "29"
+    _write_card(out, metadata)
+    engine = Engine(out, warm_up=False)
+    assert engine.window_steps == 29
+    parity = compare(RolloutGraph(load_network(weights)), engine,
+                     random_batches(20, seed=3, scenes_per_batch=5, window_steps=29))
+    assert parity["positions_m"] < 1e-6 and parity["forces_mps2"] < 1e-6
+
+
+def _write_card(out, metadata) -> None:
+    import json
+
+    from sfmgnet.engine import card_path_for, file_sha256
+    from sfmgnet.engine_contract import contract_description
+
+    card_path_for(out).write_text(json.dumps({
+        "onnx_sha256": file_sha256(out), "contract": contract_description(29),
+        "architecture": metadata["architecture"]}))
