@@ -10,8 +10,9 @@ import torch
 
 from sfmgnet.config import SFMGParams
 from sfmgnet.contract import SIM_STEP_S
-from sfmgnet.nn.features import WINDOW_STEPS, agent_features
-from sfmgnet.nn.modules import ABLATIONS, SFMGNet
+from sfmgnet.nn.features import agent_features
+from sfmgnet.nn.modules import ABLATIONS
+from sfmgnet.nn.rollout import RolloutNetwork
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 
 DTYPE = torch.float64
@@ -28,9 +29,9 @@ class CanonicalScene:
     group_id: list[int]
     walls: list[list[list[float]]]
 
-    def window(self) -> torch.Tensor:
+    def window(self, n_steps: int) -> torch.Tensor:
         """(1, A, n, 2) positions at 0.1 s, the last at ``start``."""
-        t = (torch.arange(WINDOW_STEPS, dtype=DTYPE) - (WINDOW_STEPS - 1)) * SIM_STEP_S
+        t = (torch.arange(n_steps, dtype=DTYPE) - (n_steps - 1)) * SIM_STEP_S
         start = torch.tensor(self.start, dtype=DTYPE)[:, None, :]
         return (start + t[None, :, None] * torch.tensor(self.velocity, dtype=DTYPE)[:, None])[None]
 
@@ -54,12 +55,14 @@ CANONICAL_SCENES = (
 )
 
 
-def canonical_forces(net: SFMGNet, scene: CanonicalScene, params: SFMGParams | None = None
-                     ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(network, analytic): each (A, 5, 2) goal, obstacle, pedestrian, group, total [m/s²].
-    The analytic forces use the window's speed as v⁰ and the scene's goals."""
+def canonical_forces(net: RolloutNetwork, scene: CanonicalScene,
+                     params: SFMGParams | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(network, analytic): each (A, 5, 2) goal, obstacle, pedestrian, group, total [m/s²],
+    the network's at the first step of its rollout. The analytic forces use the window's speed
+    as v⁰ and the scene's goals."""
     params = params or SFMGParams()
-    window = scene.window()
+    net = net.to(DTYPE)
+    window = scene.window(net.window_steps)
     n_agents = window.shape[1]
     mask = torch.ones(1, n_agents, dtype=torch.bool)
     goal = torch.tensor([scene.goal], dtype=DTYPE)
@@ -67,7 +70,9 @@ def canonical_forces(net: SFMGNet, scene: CanonicalScene, params: SFMGParams | N
     features = agent_features(window, mask, goal, group, scene.obstacles(),
                               params.fov_half_angle_rad)
     with torch.no_grad():
-        network = net.to(DTYPE)(features, torch.tensor(ABLATIONS["full"], dtype=DTYPE))[0]
+        start = net.start(window, SIM_STEP_S, params)
+        network = net.rollout_forces(features, torch.tensor(ABLATIONS["full"], dtype=DTYPE),
+                                     start.state, start.context)[0]
     velocity = torch.tensor([scene.velocity], dtype=DTYPE)
     speed = torch.linalg.vector_norm(velocity, dim=-1)
     f = sfmg_forces(window[:, :, -1], velocity, goal, speed, mask, group, scene.obstacles(),

@@ -76,15 +76,19 @@ def evaluate(scenes: Mapping[str, WindowBatch], predictors: Sequence[Predictor]
 
 
 def format_table(results: Mapping[str, Any], digits: int = 3) -> str:
-    """The results as a Markdown table: rows scenes and their average, cells ``ADE/FDE`` [m]."""
+    """The results as a Markdown table: rows scenes and their average, cells ``ADE/FDE`` [m];
+    a cell of a scene the predictor's model was trained on (``results["seen_in_training"]``)
+    is marked ``*``."""
     names = list(results["average"])
+    seen = results.get("seen_in_training", {})
     lines = ["| scene | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
 
     def cell(entry: Mapping[str, float]) -> str:
         return f"{entry['ade']:.{digits}f}/{entry['fde']:.{digits}f}"
 
     for scene, row in results["scenes"].items():
-        lines.append(f"| {scene} | " + " | ".join(cell(row[n]) for n in names) + " |")
+        lines.append(f"| {scene} | " + " | ".join(
+            cell(row[n]) + ("*" if scene in seen.get(n, ()) else "") for n in names) + " |")
     lines.append("| average | " + " | ".join(cell(results["average"][n]) for n in names) + " |")
     return "\n".join(lines)
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -15,38 +17,32 @@ from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.features import interpolate_window
-from sfmgnet.nn.modules import ABLATIONS, SFMGNet
-from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.nn.modules import ABLATIONS
+from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
+from sfmgnet.nn.weights import load_network
 from sfmgnet.physics.forces import Obstacles
 
-#: Default location of the shipped weights.
+#: Default location of the shipped weights: the real-data model, and the paper's
+#: synthetic-trained model kept as a labelled baseline.
 DEFAULT_MODEL = Path("models/sfmgnet.pt")
+DEFAULT_SYNTHETIC_MODEL = Path("models/sfmgnet-synthetic.pt")
+#: Predictor name suffix → module mask (Table 2's ablations; "" is the full model).
+ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"}
+#: The forces-off ablation, named on request (``sfmgnet-kinematic``); not in Table 2.
+KINEMATIC_SUFFIX = "-kinematic"
 
-
-def load_network(path: Path, dtype: torch.dtype = torch.float64) -> SFMGNet:
-    """SFMGNet with the weights at ``path`` (a state dict from `sfmgnet train`), in ``dtype``:
-    inference runs in double, like the exported graph (training runs in float32).
-
-    Raises:
-        FileNotFoundError, ValueError: no such file, or weights of another architecture.
-    """
-    if not path.is_file():
-        raise FileNotFoundError(f"--model: no such file: {path} (train one with `sfmgnet train`)")
-    net = SFMGNet()
-    try:
-        net.load_state_dict(torch.load(path, weights_only=True))
-    except (RuntimeError, KeyError) as error:
-        raise ValueError(f"--model: {path} does not hold SFMGNet weights: {error}") from error
-    return net.to(dtype).eval()
+__all__ = ["load_network", "network_inputs", "network_predictors"]
 
 
 def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: str,
-                   ablation: str = "full") -> dict[str, np.ndarray]:
+                   ablation: str = "full", window_steps: int = 10) -> dict[str, np.ndarray]:
     """A WindowBatch in the rollout graph's input format (``engine_contract.INPUTS``): the
-    0.4 s history interpolated to the 0.1 s window, the goal point 10 m along the chosen goal
-    direction. The torch predictor and the ONNX one both start from this."""
+    0.4 s history interpolated to the model's 0.1 s window of ``window_steps`` positions, the
+    goal point 10 m along the chosen goal direction. The torch predictor and the ONNX one both
+    start from this."""
     window = interpolate_window(torch.as_tensor(windows.history, dtype=torch.float64),
-                                torch.as_tensor(windows.history_mask), windows.step_s)
+                                torch.as_tensor(windows.history_mask), windows.step_s,
+                                window_steps)
     goal = goal_points(windows, goal_config, goal_source, GOAL_DISTANCE_M)
     return {
         "window": window.numpy().astype(np.float64),
@@ -70,7 +66,7 @@ class SFMGNetPredictor:
     social forces, as in training).
     """
 
-    net: SFMGNet
+    net: RolloutNetwork
     name: str = "sfmgnet"
     ablation: str = "full"
     params: SFMGParams = field(default_factory=SFMGParams)
@@ -79,7 +75,8 @@ class SFMGNetPredictor:
 
     def predict(self, windows: WindowBatch) -> Prediction:
         x = {k: torch.from_numpy(v) for k, v in network_inputs(
-            windows, self.goal_config, self.goal_source, self.ablation).items()}
+            windows, self.goal_config, self.goal_source, self.ablation,
+            self.net.window_steps).items()}
         obstacles = Obstacles(x["segments"], x["segment_mask"], x["circles"], x["circle_mask"])
         with torch.no_grad():
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
@@ -101,7 +98,8 @@ class SFMGNetONNXPredictor:
     chunk_scenes: int = 256
 
     def predict(self, windows: WindowBatch) -> Prediction:
-        x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation)
+        x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation,
+                           self.engine.window_steps)
         positions, forces = [], []
         for start in range(0, windows.n_scenes, self.chunk_scenes):
             part = {k: (v if k == "module_mask" else v[start:start + self.chunk_scenes])
@@ -113,16 +111,34 @@ class SFMGNetONNXPredictor:
                           np.concatenate(forces).astype(np.float64))
 
 
-def network_predictors(model: Path, goal_source: str = DEFAULT_GOAL_SOURCE,
-                       teacher_forced: bool = False
+def training_card(model: Path) -> dict[str, Any]:
+    """The training card of the weights at ``model`` (``<name>.train.json`` beside them), or
+    an empty dict."""
+    card = model.with_suffix(".train.json")
+    return json.loads(card.read_text()) if card.is_file() else {}
+
+
+def training_scenes(model: Path) -> list[str]:
+    """The real scenes the weights at ``model`` were trained on (none for the synthetic-trained
+    model)."""
+    return list(training_card(model).get("training_scenes", []))
+
+
+def network_predictors(model: Path, goal_source: str | None = None,
+                       teacher_forced: bool = False, prefix: str = "sfmgnet"
                        ) -> dict[str, SFMGNetPredictor]:
-    """sfmgnet and its ablations sfmgnet-att, -abr, -abrpr, all from one set of weights, as
-    honest rollouts or (``teacher_forced``) under the paper's protocol."""
+    """``prefix`` and its ablations ``prefix``-att, -abr, -abrpr, -kinematic, all from the
+    weights at ``model``, as honest rollouts or (``teacher_forced``) under the paper's
+    protocol; ``goal_source`` None: the one the model's card names (chosen on validation),
+    else ``contract.DEFAULT_GOAL_SOURCE``."""
+    goal_source = goal_source or training_card(model).get("goal_source", DEFAULT_GOAL_SOURCE)
     from sfmgnet.evaluate.teacher_forced import TeacherForcedSFMGNet
 
     net = load_network(model)
-    names = {"sfmgnet": "full", "sfmgnet-att": "att", "sfmgnet-abr": "abr",
-             "sfmgnet-abrpr": "abrpr"}
+    if teacher_forced and net.architecture != "synthetic":
+        raise ValueError(f"{model}: the teacher-forced protocol is the paper's, defined for "
+                         "its synthetic-trained model only")
     kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
-    return {name: kind(net, name, ablation, goal_source=goal_source)
-            for name, ablation in names.items()}
+    suffixes = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
+    return {prefix + suffix: kind(net, prefix + suffix, ablation, goal_source=goal_source)
+            for suffix, ablation in suffixes.items()}

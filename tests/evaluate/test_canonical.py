@@ -1,6 +1,8 @@
-"""The interpretability check on the shipped model: on canonical scenes each of SFMGNet's
-forces points the physically right way (beside the analytic SFMG force on the same state),
-and the forces of absent things are exactly zero."""
+"""The interpretability check on both shipped models, the real-data default and the paper's
+synthetic-trained one: on canonical scenes each force points the physically right way (beside
+the analytic SFMG force on the same state), and the forces of absent things are exactly zero.
+The synthetic model's strengths are the simulator's, so they are checked against it too; the
+real-data model's are calibrated on real walkers, so only their directions are."""
 
 from __future__ import annotations
 
@@ -16,17 +18,36 @@ GOAL, OBSTACLE, PEDESTRIAN, GROUP, TOTAL = range(5)
 SCENES = {scene.title: scene for scene in CANONICAL_SCENES}
 
 
-@pytest.fixture(scope="module")
-def net():
-    return load_network(Path("models/sfmgnet.pt"))
+SYNTHETIC, REAL = Path("models/sfmgnet-synthetic.pt"), Path("models/sfmgnet.pt")
+
+
+@pytest.fixture(scope="module", params=[SYNTHETIC, REAL], ids=["synthetic", "real"])
+def net(request):
+    return load_network(request.param)
+
+
+def simulator_strength(net) -> bool:
+    """Whether the model's strengths are the simulator's (checked against it)."""
+    return net.architecture == "synthetic"
+
+
+def test_the_real_models_forces_add_up_to_its_total():
+    model = load_network(REAL)
+    for scene in CANONICAL_SCENES:
+        network, _ = canonical_forces(model, scene)
+        torch.testing.assert_close(network[:, :4].sum(dim=1), network[:, TOTAL], atol=1e-12,
+                                   rtol=0)
 
 
 def test_lone_walker_feels_only_its_goal(net):
     network, _ = canonical_forces(net, SCENES["lone walker"])
     assert torch.all(network[0, [OBSTACLE, PEDESTRIAN, GROUP]] == 0)
     goal = network[0, GOAL]
-    # Towards the goal (+x) or nothing: never away from it or sideways.
-    assert goal[0] > -0.05 and abs(goal[1]) < 0.1, goal
+    # Along the walk, never sideways; the synthetic model's towards the goal (+x) or nothing
+    # (the real-data model may have learned that walkers slow down: v⁰ below |v|).
+    assert abs(goal[1]) < 0.1, goal
+    if simulator_strength(net):
+        assert goal[0] > -0.05, goal
 
 
 def test_wall_pushes_away_with_about_the_analytic_strength(net):
@@ -34,7 +55,8 @@ def test_wall_pushes_away_with_about_the_analytic_strength(net):
     assert cosine(network[0, OBSTACLE], analytic[0, OBSTACLE]) > 0.99
     ratio = torch.linalg.vector_norm(network[0, OBSTACLE]) / torch.linalg.vector_norm(
         analytic[0, OBSTACLE])
-    assert 0.75 < ratio < 1.25, ratio
+    if simulator_strength(net):
+        assert 0.75 < ratio < 1.25, ratio
     assert torch.all(network[0, [PEDESTRIAN, GROUP]] == 0)
     assert network[0, TOTAL, 1] < 0  # the total moves it away from the wall
 
@@ -45,16 +67,28 @@ def test_head_on_pair_repel_each_other_symmetrically(net):
         assert cosine(network[agent, PEDESTRIAN], analytic[agent, PEDESTRIAN]) > 0.95
         ratio = torch.linalg.vector_norm(network[agent, PEDESTRIAN]) / torch.linalg.vector_norm(
             analytic[agent, PEDESTRIAN])
-        assert 0.5 < ratio < 2.0, ratio
+        if simulator_strength(net):
+            assert 0.5 < ratio < 2.0, ratio
     torch.testing.assert_close(network[0, PEDESTRIAN], -network[1, PEDESTRIAN], atol=1e-3,
                                rtol=0)
     assert torch.all(network[:, [OBSTACLE, GROUP]] == 0)
 
 
+def switched_off(net, force: int) -> bool:
+    """Whether validation switched ``force`` off in the real-data model's weights."""
+    enabled = getattr(net, "force_enabled", None)
+    return enabled is not None and float(enabled[force]) == 0.0
+
+
 def test_group_leader_is_held_back_and_the_follower_is_not(net):
     network, analytic = canonical_forces(net, SCENES["group of two, leader 0.8 m ahead"])
+    if switched_off(net, GROUP):  # it did not earn its place: exactly zero, for everyone
+        assert torch.all(network[:, GROUP] == 0)
+        return
     leader, follower = network[0, GROUP], network[1, GROUP]
     assert cosine(leader, analytic[0, GROUP]) > 0.95  # gaze: −S_vis θ V_desired, backwards
-    assert torch.linalg.vector_norm(leader) > 0.25 * torch.linalg.vector_norm(analytic[0, GROUP])
+    if simulator_strength(net):
+        assert torch.linalg.vector_norm(leader) > 0.25 * torch.linalg.vector_norm(
+            analytic[0, GROUP])
     assert torch.linalg.vector_norm(follower) < 0.1 * torch.linalg.vector_norm(leader)
     assert torch.all(network[:, OBSTACLE] == 0)

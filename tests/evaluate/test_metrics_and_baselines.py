@@ -120,7 +120,8 @@ def test_network_predictor_runs_through_the_harness(tmp_path):
     path = tmp_path / "sfmgnet.pt"
     torch.save(SFMGNet().state_dict(), path)
     predictors = network_predictors(path)
-    assert set(predictors) == {"sfmgnet", "sfmgnet-att", "sfmgnet-abr", "sfmgnet-abrpr"}
+    assert set(predictors) == {"sfmgnet", "sfmgnet-att", "sfmgnet-abr", "sfmgnet-abrpr",
+                               "sfmgnet-kinematic"}
     windows = build_windows(straight_line_recording(n_agents=3), "line")
     prediction = predictors["sfmgnet-att"].predict(windows)
     assert prediction.positions.shape == (windows.n_scenes, 3, 12, 2)
@@ -128,7 +129,7 @@ def test_network_predictor_runs_through_the_harness(tmp_path):
     assert not prediction.forces[..., 1:4, :].any()  # att: the goal module alone
     results = evaluate({"line": windows}, [predictors["sfmgnet"]])
     assert results["scenes"]["line"]["sfmgnet"]["windows"] == windows.n_windows
-    with pytest.raises(FileNotFoundError, match="--model"):
+    with pytest.raises(FileNotFoundError, match="no such file"):
         load_network(tmp_path / "missing.pt")
     torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
     with pytest.raises(ValueError, match="does not hold SFMGNet weights"):
