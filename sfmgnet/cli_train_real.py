@@ -27,20 +27,26 @@ def add_real_arguments(train: argparse.ArgumentParser, name_list: Any, positive_
                            "weights; the fold models go under --out/<scene>/)")
     real.add_argument("--data-root", type=Path, default=None,
                       help="OpenTraj-layout data root (default: $SFMGNET_DATA)")
-    real.add_argument("--steps", type=positive_int, default=400, help="optimiser steps")
+    real.add_argument("--steps", type=positive_int, default=500, help="optimiser steps")
     real.add_argument("--lr", type=positive_float, default=3e-3, help="Adam learning rate")
     real.add_argument("--fde-weight", type=non_negative_float, default=0.5,
                       help="loss = ADE + this × FDE")
     real.add_argument("--entries-per-scene", type=positive_int, default=12,
                       help="scene entries (start frames) from each training scene per step")
-    real.add_argument("--validate-every", type=positive_int, default=50)
+    real.add_argument("--validate-every", type=positive_int, default=100)
+    real.add_argument("--force-tolerance", type=non_negative_float, default=0.005,
+                      help="switch a force off only where that lowers the validation loss by "
+                           "more than this share")
     real.add_argument("--learn-modules", action="store_true",
                       help="also train net2-net4's own weights (default: their strengths)")
     real.add_argument("--no-augment", action="store_true",
                       help="no random rotation and mirroring")
+    real.add_argument("--noise-augment", type=non_negative_float, default=0.08,
+                      help="largest std of noise added to a training entry's observed "
+                           "annotations [m] (each entry draws its std from 0 to this)")
     real.add_argument("--synthetic-model", type=Path, default=Path("models/sfmgnet-synthetic.pt"),
-                      help="the paper's synthetic-trained weights, the --loso table's "
-                           "sfmgnet-synthetic column")
+                      help="the paper's synthetic-trained weights: the --loso table's "
+                           "sfmgnet-synthetic column, and the start when --init is not given")
     real.add_argument("--json", type=Path, default=None, help="write the --loso results here")
 
 
@@ -57,8 +63,10 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
     )
     from sfmgnet.train.real import RealTrainConfig
 
-    if args.init is not None and not args.init.is_file():
-        raise command_error(f"--init: no such file: {args.init}")
+    # The recipe starts from the synthetic-trained modules: the paper's physics as the prior.
+    init = args.init if args.init is not None else args.synthetic_model
+    if not init.is_file():
+        raise command_error(f"--init: no such file: {init}")
     scenes = {}
     for name in args.real_scenes:
         try:
@@ -69,7 +77,8 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
                              lr=args.lr, fde_weight=args.fde_weight,
                              validate_every=args.validate_every,
                              learn_modules=args.learn_modules, augment=not args.no_augment,
-                             seed=args.seed)
+                             noise_augment_m=args.noise_augment,
+                             force_tolerance=args.force_tolerance, seed=args.seed)
 
     def progress(entry: dict[str, Any]) -> None:
         if not args.quiet:
@@ -78,13 +87,12 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
 
     try:
         if args.loso:
-            results = leave_one_scene_out(scenes, args.init, config,
+            results = leave_one_scene_out(scenes, init, config,
                                           _loso_baselines(args, command_error), args.out,
                                           progress)
         else:
-            result, source, losses = train_real_model(scenes, args.init, config, progress)
-            card = write_real_model(result, source, losses, scenes, args.init, config,
-                                    args.out)
+            result, source, losses = train_real_model(scenes, init, config, progress)
+            card = write_real_model(result, source, losses, scenes, init, config, args.out)
     except ValueError as error:
         raise command_error(str(error)) from error
     if not args.loso:

@@ -22,6 +22,10 @@ named forces but is structured so that real data calibrates it from a kinematic 
   four reported forces add up to the total exactly: each one is its contribution.
 
 The speed clamp is learned too: (1 + softplus(c)) × max(|v̂|, v⁰), initially 1.3×.
+
+A force that does not earn its place (its removal lowers the training scenes' validation loss,
+see ``sfmgnet.train.calibrate.choose_forces``) is switched off in the weights themselves
+(``force_enabled``), so it is exactly zero in every prediction of the shipped model.
 """
 
 from __future__ import annotations
@@ -75,12 +79,16 @@ class CalibratedSFMGNet(nn.Module):
         self.goal_rate = nn.Parameter(torch.tensor(_softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
         self.strength = nn.Parameter(torch.full((3,), _softplus_inverse(INITIAL_STRENGTH)))
         self.clamp_margin = nn.Parameter(torch.tensor(_softplus_inverse(INITIAL_CLAMP_MARGIN)))
+        #: 1/0 per force (goal, obstacle, pedestrian, group): what validation kept.
+        self.register_buffer("force_enabled", torch.ones(len(MODULES)))
 
     def constants(self) -> dict[str, float]:
         """The learned physical constants, in their units."""
         strength = softplus(self.strength.detach())
         return {
             "tau_s": float(1.0 / softplus(self.goal_rate.detach())),
+            **{f"{name}_enabled": float(on) for name, on in zip(MODULES, self.force_enabled,
+                                                                strict=True)},
             **{f"{name}_strength": float(s) for name, s in zip(MODULES[1:], strength,
                                                                strict=True)},
             "max_speed_factor": float(1.0 + softplus(self.clamp_margin.detach())),
@@ -117,7 +125,8 @@ class CalibratedSFMGNet(nn.Module):
         stacked = torch.stack([goal, strength[0] * self.radial_obstacle(f),
                                strength[1] * self.pedestrian(f), strength[2] * self.group(f)],
                               dim=2)
-        stacked = stacked * module_mask.to(stacked.dtype)[:, None]
+        enabled = module_mask.to(stacked.dtype) * self.force_enabled.to(stacked.dtype)
+        stacked = stacked * enabled[:, None]
         stacked = torch.where(f.agent_mask[..., None, None], stacked, 0.0)
         # dv/dt = Σ of the four forces (Eq. 10): added one by one (see SFMGNet.forward).
         total = stacked[:, :, 0]

@@ -26,11 +26,12 @@ from sfmgnet.evaluate.network_predictor import (
 from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
-from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.nn.modules import MODULES, SFMGNet
 from sfmgnet.nn.weights import load_network, save_network
 from sfmgnet.train.real import (
     RealTrainConfig,
     RealTrainResult,
+    SceneSamples,
     scene_samples,
     time_split,
     train_calibrated,
@@ -64,19 +65,53 @@ def choose_goal_source(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch]
                        ) -> tuple[str, dict[str, float]]:
     """The goal source with the lowest validation loss on the training scenes' validation
     parts (scenes weighted equally), and each source's loss."""
-    params = SFMGParams()
-    losses = {}
-    for source in sources:
-        samples = {}
-        for name, windows in scenes.items():
-            _, validation = time_split(windows, config.validation_fraction)
-            samples[name] = scene_samples(windows.select(validation), source,
-                                          net.window_steps)
-        errors = validation_errors(net.float(), samples, params)
-        losses[source] = float(np.mean([e["ade"] + config.fde_weight * e["fde"]
-                                        for e in errors.values()]))
+    losses = {source: validation_loss(net, validation_samples(scenes, config, source,
+                                                              net.window_steps), config)
+              for source in sources}
     best = min(losses, key=losses.__getitem__)
     return best, losses
+
+
+def validation_samples(scenes: Mapping[str, WindowBatch], config: RealTrainConfig,
+                       goal_source: str, window_steps: int) -> dict[str, SceneSamples]:
+    """Each training scene's validation part as samples with goals from ``goal_source``."""
+    samples = {}
+    for name, windows in scenes.items():
+        _, validation = time_split(windows, config.validation_fraction)
+        samples[name] = scene_samples(windows.select(validation), goal_source, window_steps)
+    return samples
+
+
+def validation_loss(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples],
+                    config: RealTrainConfig) -> float:
+    """Validation loss (ADE + w·FDE), the scenes weighted equally."""
+    errors = validation_errors(net.float(), samples, SFMGParams())
+    return float(np.mean([e["ade"] + config.fde_weight * e["fde"] for e in errors.values()]))
+
+
+def choose_forces(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
+                  config: RealTrainConfig, goal_source: str) -> dict[str, float]:
+    """Backward elimination on the training scenes' validation parts: switch off, one at a
+    time, the force whose removal lowers the validation loss most, while that lowers it by
+    more than ``config.force_tolerance`` (a share); the result is in ``net.force_enabled``.
+    Returns the loss of the full model and of each removal tried ("without X", "then
+    without Y" for a removal tried after X was switched off)."""
+    samples = validation_samples(scenes, config, goal_source, net.window_steps)
+    losses = {"full": validation_loss(net, samples, config)}
+    best, prefix = losses["full"], "without"
+    while True:
+        trials = {}
+        for k in np.flatnonzero(net.force_enabled.numpy()):
+            net.force_enabled[k] = 0.0
+            trials[int(k)] = validation_loss(net, samples, config)
+            net.force_enabled[k] = 1.0
+            losses[f"{prefix} {MODULES[k]}"] = trials[int(k)]
+        if not trials or min(trials.values()) >= best * (1.0 - config.force_tolerance):
+            return losses
+        k = min(trials, key=trials.__getitem__)
+        best = trials[k]
+        net.force_enabled[k] = 0.0
+        prefix = f"{prefix} {MODULES[k]}, then without"
 
 
 def train_real_model(scenes: Mapping[str, WindowBatch], init: Path | None,
@@ -91,7 +126,10 @@ def train_real_model(scenes: Mapping[str, WindowBatch], init: Path | None,
     result = train_calibrated(initial_network(init), scenes, config, progress)
     source, losses = choose_goal_source(result.net, scenes, config)
     logger.info("goal source chosen on validation: %s (%s)", source, losses)
-    return result, source, losses
+    forces = choose_forces(result.net, scenes, config, source)
+    logger.info("forces kept on validation: %s (%s)", result.net.constants(), forces)
+    return result, source, {**{f"goal source {k}": v for k, v in losses.items()},
+                            **{f"forces {k}": v for k, v in forces.items()}}
 
 
 def windows_sha256(scenes: Mapping[str, WindowBatch]) -> str:
@@ -126,7 +164,7 @@ def write_real_model(result: RealTrainResult, goal_source: str,
         "initialised_from": None if init is None else {
             "path": str(init), "sha256": hashlib.sha256(init.read_bytes()).hexdigest()},
         "goal_source": goal_source,
-        "goal_source_validation_loss": dict(goal_losses),
+        "validation_loss_of_choices": dict(goal_losses),
         "window_steps": result.net.window_steps,
         "constants": result.net.constants(),
         "best_step": result.best_step,
@@ -175,7 +213,7 @@ def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,
             write_real_model(result, source, losses, training, init, config, out / held_out)
         fold = evaluate({held_out: windows}, [*baselines, *fold_predictors(result.net, source)])
         folds[held_out] = {"training_scenes": list(training), "goal_source": source,
-                           "goal_source_validation_loss": losses,
+                           "validation_loss_of_choices": losses,
                            "best_step": result.best_step, "constants": result.net.constants(),
                            "seconds": round(time.perf_counter() - started, 1)}
         if not merged:

@@ -20,7 +20,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -60,19 +60,29 @@ class RealTrainConfig:
         learn_modules: also train net2–net4's own weights (else only their strengths, the
             goal force, the clamp and the kinematic estimate).
         augment: random rotation and mirror of each step's scenes.
+        noise_augment_m: largest std of Gaussian noise added to the observed annotations of
+            two thirds of the training entries [m] (each draws its std uniformly from 0 to
+            this), the other third smoothed (``with_annotation_noise``); the future stays as
+            annotated; 0: neither.
+        force_tolerance: a force is switched off after training only if that lowers the
+            validation loss by more than this share (differences below it are within what
+            the choice of validation windows moves; the physics is the prior, and the
+            pedestrian force is what keeps predicted walkers apart).
         seed: torch and numpy seed.
     """
 
-    steps: int = 400
+    steps: int = 500
     entries_per_scene: int = 12
     lr: float = 3e-3
     grad_clip: float = 1.0
     fde_weight: float = 0.5
     validation_fraction: float = 0.2
-    validate_every: int = 50
+    validate_every: int = 100
     goal_source: str = DEFAULT_GOAL_SOURCE
     learn_modules: bool = False
     augment: bool = True
+    noise_augment_m: float = 0.08
+    force_tolerance: float = 0.005
     seed: int = 0
 
     def to_dict(self) -> dict[str, Any]:
@@ -157,6 +167,37 @@ def scene_samples(windows: WindowBatch, goal_source: str, window_steps: int,
     return SceneSamples(inputs, torch.from_numpy(windows.future).float(),
                         torch.from_numpy(windows.target_mask),
                         windows.agent_mask.sum(axis=1))
+
+
+def smoothed_tracks(history: np.ndarray, known: np.ndarray, passes: int = 2) -> np.ndarray:
+    """``history`` (..., 8, 2) with each fully observed track smoothed by ``passes`` of the
+    [1, 2, 1] / 4 kernel, its ends padded by linear extrapolation (so a straight track at
+    constant speed is unchanged); tracks with a missing annotation are returned as they are."""
+    smooth = history.copy()
+    for _ in range(passes):
+        padded = np.concatenate([2 * smooth[..., :1, :] - smooth[..., 1:2, :], smooth,
+                                 2 * smooth[..., -1:, :] - smooth[..., -2:-1, :]], axis=-2)
+        smooth = (padded[..., :-2, :] + 2 * padded[..., 1:-1, :] + padded[..., 2:, :]) / 4
+    full = known.all(axis=-1)
+    return np.where(full[..., None, None], smooth, history)
+
+
+def with_annotation_noise(windows: WindowBatch, max_std_m: float, rng: np.random.Generator,
+                          smooth_share: float = 1 / 3) -> WindowBatch:
+    """``windows`` with the observed annotations of each entry made noisier or smoother
+    than they were: a share ``smooth_share`` of the entries smoothed (``smoothed_tracks``:
+    the smooth, keyframe-interpolated style of zara01's annotations), the others given
+    Gaussian noise of a std drawn uniformly from [0, ``max_std_m``] [m] (eth's style and
+    beyond); futures unchanged. Either way the estimate sees tracks of a wider range of
+    annotation styles than its training scenes have, and learns to read the style from the
+    track."""
+    noise = rng.normal(0.0, 1.0, windows.history.shape) * rng.uniform(
+        0.0, max_std_m, (windows.n_scenes, 1, 1, 1))
+    smooth = rng.random(windows.n_scenes) < smooth_share
+    history = np.where(smooth[:, None, None, None],
+                       smoothed_tracks(windows.history, windows.history_mask),
+                       windows.history + noise)
+    return replace(windows, history=np.where(windows.history_mask[..., None], history, 0.0))
 
 
 def _rotate(points: Tensor, rotation: Tensor) -> Tensor:
@@ -256,13 +297,12 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
     rng = np.random.default_rng(config.seed)
     params = SFMGParams()
     net = net.float().train()
-    train_samples, validation_samples = {}, {}
+    train_windows, validation_samples = {}, {}
     for name, windows in scenes.items():
         train_mask, validation_mask = time_split(windows, config.validation_fraction)
         if not train_mask.any() or not validation_mask.any():
             raise ValueError(f"scenes: {name} has no training or no validation windows")
-        train_samples[name] = scene_samples(windows.select(train_mask), config.goal_source,
-                                            net.window_steps)
+        train_windows[name] = windows.select(train_mask)
         validation_samples[name] = scene_samples(windows.select(validation_mask),
                                                  config.goal_source, net.window_steps)
     modules = (net.obstacle, net.pedestrian, net.group)
@@ -280,10 +320,14 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
     for step in range(1, config.steps + 1):
         optimiser.zero_grad()
         losses = []
-        for samples in train_samples.values():
-            index = rng.choice(samples.n_entries, min(config.entries_per_scene,
-                                                      samples.n_entries), replace=False)
-            part = samples.take(index)
+        for windows in train_windows.values():
+            index = rng.choice(windows.n_scenes, min(config.entries_per_scene,
+                                                     windows.n_scenes), replace=False)
+            chosen = windows.select(index)
+            if config.noise_augment_m > 0:
+                chosen = with_annotation_noise(chosen, config.noise_augment_m, rng)
+            part = scene_samples(chosen, config.goal_source, net.window_steps)
+            part = part.take(np.arange(part.n_entries))
             if config.augment:
                 part = augmented(part, rng)
             part.inputs["module_mask"] = module_mask

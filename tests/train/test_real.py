@@ -21,8 +21,10 @@ from sfmgnet.train.real import (
     RealTrainConfig,
     predict,
     scene_samples,
+    smoothed_tracks,
     time_split,
     train_calibrated,
+    with_annotation_noise,
 )
 
 
@@ -62,9 +64,9 @@ def test_a_few_steps_lower_the_loss_and_the_result_exports_with_parity(data_root
     windows = eth(data_root).select(np.arange(0, 900, 30))  # 30 entries over the recording
     train, _ = time_split(windows, 0.2)
     torch.manual_seed(0)
-    # Every training entry in every step, no augmentation: plain gradient descent on one set.
+    # Every training entry in every step, no augmentation or noise: plain gradient descent.
     config = RealTrainConfig(steps=15, entries_per_scene=int(train.sum()), validate_every=5,
-                             lr=1e-2, augment=False)
+                             lr=1e-2, augment=False, noise_augment_m=0.0)
     result = train_calibrated(CalibratedSFMGNet(SFMGNet()), {"eth": windows}, config)
     losses = result.train_losses
     assert len(losses) == 15 and np.isfinite(losses).all()
@@ -92,3 +94,22 @@ def _write_card(out, metadata) -> None:
     card_path_for(out).write_text(json.dumps({
         "onnx_sha256": file_sha256(out), "contract": contract_description(29),
         "architecture": metadata["architecture"]}))
+
+
+def test_annotation_augmentation_keeps_straight_tracks_and_futures(data_root):
+    t = np.arange(8)[:, None] * np.array([0.48, 0.04])  # 1.2 m/s, slightly turned
+    straight = np.broadcast_to(t, (2, 3, 8, 2)).copy()
+    known = np.ones((2, 3, 8), bool)
+    np.testing.assert_allclose(smoothed_tracks(straight, known), straight, atol=1e-12)
+    rng = np.random.default_rng(1)
+    noisy = straight + rng.normal(0.0, 0.05, straight.shape)
+    assert np.abs(smoothed_tracks(noisy, known) - straight).mean() < 0.8 * np.abs(
+        noisy - straight).mean()
+    gap = known.copy()
+    gap[0, 0, 3] = False  # a track with a missing annotation is left as it is
+    assert np.array_equal(smoothed_tracks(noisy, gap)[0, 0], noisy[0, 0])
+    windows = eth(data_root).select(np.arange(30))
+    changed = with_annotation_noise(windows, 0.08, np.random.default_rng(0))
+    assert np.array_equal(changed.future, windows.future)
+    assert not np.array_equal(changed.history, windows.history)
+    assert not changed.history[~windows.history_mask].any()
