@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sfmgnet import __version__
+from sfmgnet.cli_train_real import add_real_arguments
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
 
 logger = logging.getLogger("sfmgnet")
@@ -162,15 +163,24 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         known: dict[str, object] = {"cv": TeacherForcedConstantVelocity()}
     else:
         known = dict(baseline_predictors())
-    network_names = ["sfmgnet", "sfmgnet-att", "sfmgnet-abr", "sfmgnet-abrpr"]
+    from sfmgnet.evaluate.network_predictor import ABLATION_SUFFIXES, KINEMATIC_SUFFIX
+
+    families = {"sfmgnet": args.model, "sfmgnet-synthetic": args.synthetic_model}
+    network_names = {prefix + suffix: prefix for prefix in families
+                     for suffix in (*ABLATION_SUFFIXES, KINEMATIC_SUFFIX)}
     all_names = [*network_names, "sfmgnet-onnx"]
-    if any(name in network_names for name in args.predictors):
-        from sfmgnet.evaluate.network_predictor import network_predictors
+    seen: dict[str, list[str]] = {}
+    for prefix in dict.fromkeys(network_names[n] for n in args.predictors if n in network_names):
+        from sfmgnet.evaluate.network_predictor import network_predictors, training_scenes
 
         try:
-            known.update(network_predictors(args.model, args.goal_source, teacher_forced))
+            known.update(network_predictors(families[prefix], args.goal_source, teacher_forced,
+                                            prefix))
         except (FileNotFoundError, ValueError) as error:
-            raise CommandError(str(error)) from error
+            flag = "--model" if prefix == "sfmgnet" else "--synthetic-model"
+            raise CommandError(f"{flag}: {error}") from error
+        for suffix in (*ABLATION_SUFFIXES, KINEMATIC_SUFFIX):
+            seen[prefix + suffix] = training_scenes(families[prefix])
     if "sfmgnet-onnx" in args.predictors and not teacher_forced:
         from sfmgnet.engine import Engine
         from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor
@@ -179,7 +189,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             engine = Engine(args.onnx_model, threads=2, warm_up=False)
         except (FileNotFoundError, ValueError) as error:
             raise CommandError(f"--onnx-model: {error}") from error
-        known["sfmgnet-onnx"] = SFMGNetONNXPredictor(engine, goal_source=args.goal_source)
+        known["sfmgnet-onnx"] = SFMGNetONNXPredictor(
+            engine, goal_source=args.goal_source or engine.card.get("goal_source",
+                                                                    DEFAULT_GOAL_SOURCE))
+        seen["sfmgnet-onnx"] = list(engine.card.get("training_scenes", []))
     if unknown := [name for name in args.predictors if name not in known]:
         names = list(known) + [n for n in all_names if n not in known]
         raise CommandError(f"--predictors: unknown {', '.join(unknown)} under the "
@@ -203,6 +216,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     results = evaluate(scenes, [known[name] for name in args.predictors])
     results["unavailable"] = unavailable
     results["protocol"]["name"] = args.protocol
+    results["seen_in_training"] = {name: [s for s in scenes if s in seen.get(name, [])]
+                                   for name in args.predictors}
     if teacher_forced:
         print("TEACHER-FORCED (the paper's protocol: every step is given the true velocity and "
               "the true neighbours; not a forecast)")
@@ -211,6 +226,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     print()
     print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
     print(format_collision_table(results))
+    if any(results["seen_in_training"].values()):
+        print("* seen in training: " + "; ".join(
+            f"{name} on {', '.join(found)}" for name, found in results["seen_in_training"].items()
+            if found) + " (not a forecast of an unseen scene)")
     if unavailable:
         print(f"unavailable under {root}: {', '.join(unavailable)}")
     if args.json:
@@ -299,6 +318,23 @@ def cmd_plot_case(args: argparse.Namespace) -> None:
           f"{figures[1]}")
 
 
+def cmd_plot_forces(args: argparse.Namespace) -> None:
+    """What real data changed in each force: real-trained beside synthetic-trained."""
+    from sfmgnet.nn.calibrated import CalibratedSFMGNet
+    from sfmgnet.nn.weights import load_network
+    from sfmgnet.plots import plot_force_profiles
+
+    try:
+        real = load_network(args.model)
+        synthetic = load_network(args.synthetic_model)
+    except (FileNotFoundError, ValueError) as error:
+        raise CommandError(str(error)) from error
+    constants = real.constants() if isinstance(real, CalibratedSFMGNet) else {}
+    out = plot_force_profiles({"real-data (sfmgnet)": real,
+                               "synthetic (sfmgnet-synthetic)": synthetic}, constants, args.out)
+    print(f"wrote {out}")
+
+
 def _id_range(text: str) -> list[int]:
     ids: list[int] = []
     try:
@@ -328,7 +364,12 @@ def cmd_plot_scene(args: argparse.Namespace) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> None:
-    """Staged training of SFMGNet on a synthetic crowd."""
+    """Staged training of SFMGNet on a synthetic crowd, or (``--real-scenes``) the calibrated
+    model on real tracks."""
+    if args.real_scenes is not None:
+        from sfmgnet.cli_train_real import cmd_train_real
+
+        return cmd_train_real(args, CommandError, _data_root(args))
     try:
         from tqdm import tqdm
 
@@ -381,7 +422,8 @@ def cmd_export(args: argparse.Namespace) -> None:
     except ImportError as error:
         raise CommandError(f"export needs the 'train' extra ({error.name} is missing)") from error
     from sfmgnet.engine import Engine, card_path_for, file_sha256
-    from sfmgnet.evaluate.network_predictor import load_network, network_inputs
+    from sfmgnet.evaluate.network_predictor import network_inputs
+    from sfmgnet.nn.weights import load_network
 
     if not args.model.is_file():
         raise CommandError(f"--model: no such file: {args.model}")
@@ -390,14 +432,17 @@ def cmd_export(args: argparse.Namespace) -> None:
     training_card_path = args.model.with_suffix(".train.json")
     training_card = (json.loads(training_card_path.read_text())
                      if training_card_path.is_file() else {})
+    goal_source = args.goal_source or training_card.get("goal_source", DEFAULT_GOAL_SOURCE)
     try:
         metadata = export_rollout(args.model, args.out, training_card, args.evaluate_every)
     except ValueError as error:
         raise CommandError(str(error)) from error
     from sfmgnet.engine_contract import contract_description
 
+    net = load_network(args.model)
     card = {
         "model": "sfmgnet",
+        "architecture": net.architecture,
         "version": metadata["version"],
         "onnx": args.out.name,
         "onnx_sha256": file_sha256(args.out),
@@ -408,17 +453,21 @@ def cmd_export(args: argparse.Namespace) -> None:
         "nodes": metadata["nodes"],
         "evaluate_every": args.evaluate_every,
         "network_update_s": float(metadata["network_update_s"]),
-        "contract": contract_description(),
-        "training": {name: {k: v for k, v in row.items() if k.endswith("mse")}
-                     for name, row in training_card.get("stages", {}).items()},
-        "goal_source": args.goal_source,
+        "contract": contract_description(net.window_steps),
+        "training_scenes": training_card.get("training_scenes", []),
+        "training": ({name: {k: v for k, v in row.items() if k.endswith("mse")}
+                      for name, row in training_card.get("stages", {}).items()}
+                     if "stages" in training_card else training_card.get("validation", {})),
+        "constants": training_card.get("constants", {}),
+        "goal_source": goal_source,
         "parity": {},
     }
     card_path = card_path_for(args.out)
     card_path.write_text(json.dumps(card, indent=2) + "\n")
     engine = Engine(args.out, warm_up=False)
-    graph = RolloutGraph(load_network(args.model), evaluate_every=args.evaluate_every)
-    parity = {"random": compare(graph, engine, random_batches(args.parity_scenes, args.seed))}
+    graph = RolloutGraph(net, evaluate_every=args.evaluate_every)
+    parity = {"random": compare(graph, engine, random_batches(
+        args.parity_scenes, args.seed, window_steps=net.window_steps))}
     logger.info("parity on %d random scenes: %s", args.parity_scenes, parity["random"])
     if args.parity_scene != "none":
         from sfmgnet.config import GoalConfig
@@ -429,7 +478,8 @@ def cmd_export(args: argparse.Namespace) -> None:
             windows = scene_windows(load_scene(_data_root(args), args.parity_scene))
         except SceneUnavailableError as error:
             raise CommandError(str(error)) from error
-        inputs = network_inputs(windows, GoalConfig(), args.goal_source)
+        inputs = network_inputs(windows, GoalConfig(), goal_source,
+                                window_steps=net.window_steps)
         chunks = [{k: (v if k == "module_mask" else v[i:i + 256]) for k, v in inputs.items()}
                   for i in range(0, windows.n_scenes, 256)]
         parity[args.parity_scene] = {**compare(graph, engine, chunks),
@@ -636,6 +686,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="split of --synthetic")
     evaluate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
                           help="SFMGNet weights for the sfmgnet* predictors")
+    evaluate.add_argument("--synthetic-model", type=Path,
+                          default=Path("models/sfmgnet-synthetic.pt"),
+                          help="the paper's synthetic-trained weights (sfmgnet-synthetic*)")
     evaluate.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"),
                           help="exported graph for the sfmgnet-onnx predictor")
     evaluate.add_argument("--protocol", choices=("rollout", "teacher-forced"),
@@ -643,9 +696,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="rollout: predict from the observation alone; teacher-forced: "
                                "the paper's protocol, which hands every predicted step the "
                                "true velocity and neighbours (cv and sfmgnet* only)")
-    evaluate.add_argument("--goal-source", choices=GOAL_SOURCES, default=DEFAULT_GOAL_SOURCE,
+    evaluate.add_argument("--goal-source", choices=GOAL_SOURCES, default=None,
                           help="goal direction of the sfmgnet* predictors: the IMM's e_α, the "
-                               "last heading, or the mean heading of the last 3 steps")
+                               "last heading, or the mean heading of the last 3 steps "
+                               f"(default: each model's card, else {DEFAULT_GOAL_SOURCE})")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
 
@@ -679,8 +733,11 @@ def build_parser() -> argparse.ArgumentParser:
                        default=["goal", "obstacle", "pedestrian", "group", "recombination"],
                        help="stages to train, in order")
     train.add_argument("--init", type=Path, default=None,
-                       help="start from these weights; the --stages are re-initialised")
+                       help="start from these weights; the --stages are re-initialised "
+                            "(with --real-scenes: the synthetic-trained weights whose modules "
+                            "the calibrated model starts from)")
     train.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_real_arguments(train, _name_list, _positive_int, _positive_float, _non_negative_float)
     train.set_defaults(handler=cmd_train)
 
     goals = commands.add_parser(
@@ -715,9 +772,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="random scenes for the parity check")
     export.add_argument("--parity-scene", default="eth",
                         help="real scene whose every window is checked too ('none' to skip)")
-    export.add_argument("--goal-source", choices=GOAL_SOURCES, default=DEFAULT_GOAL_SOURCE,
+    export.add_argument("--goal-source", choices=GOAL_SOURCES, default=None,
                         help="goal direction used for the real-scene parity and named in the "
-                             "card")
+                             "card, which the service then uses (default: the training "
+                             f"card's, else {DEFAULT_GOAL_SOURCE})")
     export.add_argument("--tolerance", type=_positive_float, default=1e-4,
                         help="largest allowed |ORT - torch| [m and m/s²]")
     export.add_argument("--seed", type=int, default=0)
@@ -796,6 +854,16 @@ def build_parser() -> argparse.ArgumentParser:
     case.add_argument("--out", type=Path, default=Path("case_trajectories.png"))
     case.add_argument("--out-forces", type=Path, default=Path("case_forces.png"))
     case.set_defaults(handler=cmd_plot_case)
+
+    forces = commands.add_parser(
+        "plot-forces", help="draw each force against distance, real-trained beside "
+                            "synthetic-trained, with the learned constants",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    forces.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    forces.add_argument("--synthetic-model", type=Path,
+                        default=Path("models/sfmgnet-synthetic.pt"))
+    forces.add_argument("--out", type=Path, default=Path("forces.png"), help="output PNG")
+    forces.set_defaults(handler=cmd_plot_forces)
 
     plot_scene = commands.add_parser(
         "plot-scene", help="draw a stretch of a real scene over its reference image",

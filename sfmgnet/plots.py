@@ -235,3 +235,71 @@ def plot_case(windows: WindowBatch, scene_index: int, ids: list[int], focus_id: 
     fig.savefig(out_forces, dpi=100)
     plt.close(fig)
     return out_trajectories, out_forces
+
+
+def plot_force_profiles(models: dict[str, object], constants: dict[str, float],
+                        out: str | Path) -> Path:
+    """What real data changed in each force: the repulsion from a head-on walker and from a
+    wall against distance, and the gaze force on a group leader against its lead, for each of
+    ``models`` (name → network) beside the analytic SFMG force; the learned constants as text.
+
+    Each value is the force's component along its physical direction (away from the other
+    walker or the wall; backwards for the gaze) at the first step of a rollout of the
+    canonical scenes of ``sfmgnet.evaluate.canonical``, so a model's curve is what its
+    predictions feel.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sfmgnet.evaluate.canonical import CanonicalScene, canonical_forces
+
+    distances = np.linspace(0.3, 3.0, 28)
+
+    def pair(d: float) -> CanonicalScene:
+        return CanonicalScene("", [[-d / 2, 0.0], [d / 2, 0.0]], [[1.2, 0.0], [-1.2, 0.0]],
+                              [[10.0, 0.0], [-10.0, 0.0]], [-1, -1], [])
+
+    def wall(d: float) -> CanonicalScene:
+        return CanonicalScene("", [[0.0, 0.0]], [[1.2, 0.0]], [[10.0, 0.0]], [-1],
+                              [[[-10.0, d], [10.0, d]]])
+
+    def group(d: float) -> CanonicalScene:
+        return CanonicalScene("", [[d, 0.0], [0.0, 0.0]], [[1.2, 0.0], [1.2, 0.0]],
+                              [[10.0 + d, 0.0], [10.0, 0.0]], [0, 0], [])
+
+    # (title, scene maker, force index, unit vector of the physical direction, x label)
+    panels = [
+        ("pedestrian force, head-on walker", pair, 2, (-1.0, 0.0), "distance [m]"),
+        ("obstacle force, wall alongside", wall, 1, (0.0, -1.0), "distance to the wall [m]"),
+        ("group gaze force on the leader", group, 3, (-1.0, 0.0), "lead over the follower [m]"),
+    ]
+    figure, axes = plt.subplots(1, len(panels) + 1, figsize=(16, 4))
+    for ax, (title, make, index, direction, xlabel) in zip(axes, panels, strict=False):
+        unit = np.asarray(direction)
+        curves: dict[str, list[float]] = {name: [] for name in models}
+        analytic_curve = []
+        for d in distances:
+            for name, net in models.items():
+                network, analytic = canonical_forces(net, make(float(d)))  # type: ignore[arg-type]
+                curves[name].append(float(network[0, index].numpy() @ unit))
+            analytic_curve.append(float(analytic[0, index].numpy() @ unit))
+        for (name, values), style in zip(curves.items(), ("-", "--", "-."), strict=False):
+            ax.plot(distances, values, style, label=name)
+        ax.plot(distances, analytic_curve, ":", color="grey", label="analytic SFMG")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("force along its direction [m/s²]")
+        ax.set_yscale("symlog", linthresh=0.01)
+        ax.legend(fontsize=8)
+    axes[-1].axis("off")
+    axes[-1].text(0.0, 0.95, "learned constants (real data)\n\n" + "\n".join(
+        f"{name}: {value:.3g}" for name, value in constants.items()), va="top", family="monospace",
+        fontsize=9, transform=axes[-1].transAxes)
+    figure.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
+    return out
