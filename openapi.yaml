@@ -533,7 +533,12 @@ components:
             type: object
           - type: 'null'
           title: Forces
-          description: '[m/s²] per step: goal, obstacle, pedestrian, group, total'
+          description: '[m/s²] per predicted step, the accelerations at its start:
+            goal, obstacle, pedestrian, group, total. With the default real-data model
+            the four forces are each one''s contribution to the total and add up to
+            it exactly (total = goal + obstacle + pedestrian + group); with the paper''s
+            synthetic-trained model (card architecture ''synthetic'') the total is
+            the recombination of the four (the paper''s Eq. 15), not their sum.'
         goal:
           anyOf:
           - $ref: '#/components/schemas/GoalOut'

@@ -1,7 +1,7 @@
 """Print SFMGNet's five accelerations on the canonical scenes beside the analytic SFMG forces
 on the same state (the interpretability check; tests/evaluate/test_canonical.py asserts it).
 
-Run: .venv/bin/python experiments/canonical_forces.py [--model models/sfmgnet.pt]
+Run: .venv/bin/python experiments/canonical_forces.py [--model models/sfmgnet-synthetic.pt]
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from sfmgnet.evaluate.network_predictor import load_network
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    parser.add_argument("--model", type=Path, default=Path("models/sfmgnet-synthetic.pt"))
     net = load_network(parser.parse_args().model)
     print("| scene | agent | force | SFMGNet [m/s²] | analytic SFMG [m/s²] |")
     print("|---|---|---|---|---|")

@@ -147,7 +147,13 @@ class AgentPrediction(BaseModel):
     needs: str | None = Field(default=None, description="what a warming-up agent still needs")
     trajectory: list[Point] | None = None
     forces: dict[str, list[Point]] | None = Field(
-        default=None, description=f"[m/s²] per step: {', '.join(PREDICTED_FORCES)}")
+        default=None,
+        description=f"[m/s²] per predicted step, the accelerations at its start: "
+                    f"{', '.join(PREDICTED_FORCES)}. With the default real-data model the four "
+                    "forces are each one's contribution to the total and add up to it exactly "
+                    "(total = goal + obstacle + pedestrian + group); with the paper's "
+                    "synthetic-trained model (card architecture 'synthetic') the total is the "
+                    "recombination of the four (the paper's Eq. 15), not their sum.")
     goal: GoalOut | None = None
     ade_m: float | None = None
     fde_m: float | None = None

@@ -31,11 +31,12 @@ class CountingEngine:
         return self.engine.predict(scenes, module_mask)
 
 
-def scenes(n: int, seed: int) -> list[SceneInput]:
+def scenes(n: int, seed: int, window_steps: int) -> list[SceneInput]:
+    """``n`` random scenes with windows of the graph's ``window_steps`` positions."""
     rng = np.random.default_rng(seed)
     out = []
     for n_agents in rng.integers(1, 8, n):
-        window = np.cumsum(rng.normal(0.1, 0.05, (n_agents, 10, 2)), axis=1)
+        window = np.cumsum(rng.normal(0.1, 0.05, (n_agents, window_steps, 2)), axis=1)
         out.append(SceneInput(window, window[:, -1] + 4.0))
     return out
 
@@ -43,7 +44,7 @@ def scenes(n: int, seed: int) -> list[SceneInput]:
 def test_concurrent_requests_share_engine_calls_and_get_their_own_predictions(engine):
     counting = CountingEngine(engine)
     batcher = EngineBatcher(counting)
-    requests = [scenes(3, seed) for seed in range(12)]
+    requests = [scenes(3, seed, engine.window_steps) for seed in range(12)]
     full, no_group = (1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 0.0)
     masks = [full if i % 3 else no_group for i in range(12)]
 
@@ -72,8 +73,9 @@ def test_concurrent_requests_share_engine_calls_and_get_their_own_predictions(en
 def test_a_failing_request_fails_alone(engine):
     counting = CountingEngine(engine)
     batcher = EngineBatcher(counting)
-    good = scenes(2, 0)
-    window = np.zeros((13, 10, 2)) + np.arange(10)[None, :, None] * 0.1
+    good = scenes(2, 0, engine.window_steps)
+    window = np.zeros((13, engine.window_steps, 2)) + np.arange(engine.window_steps)[
+        None, :, None] * 0.1
     bad = [SceneInput(window, window[:, -1] + 4.0)]
 
     async def both() -> list:
@@ -97,7 +99,7 @@ def test_close_finishes_what_is_queued(engine):
     batcher = EngineBatcher(engine)
 
     async def one() -> list[ScenePrediction]:
-        return await batcher.predict(scenes(2, 5), (1.0,) * 4)
+        return await batcher.predict(scenes(2, 5, engine.window_steps), (1.0,) * 4)
 
     assert len(asyncio.run(one())) == 2
     batcher.close()
@@ -119,10 +121,10 @@ def test_a_request_cancelled_while_queued_is_not_run(engine):
 
     async def run() -> list[ScenePrediction]:
         counting.gate.clear()  # the worker waits inside its first call
-        first = batcher.submit(scenes(2, 1), (1.0,) * 4)
+        first = batcher.submit(scenes(2, 1, engine.window_steps), (1.0,) * 4)
         await asyncio.sleep(0.2)
-        dropped = batcher.submit(scenes(3, 2), (1.0,) * 4)
-        kept = batcher.submit(scenes(4, 3), (1.0,) * 4)
+        dropped = batcher.submit(scenes(3, 2, engine.window_steps), (1.0,) * 4)
+        kept = batcher.submit(scenes(4, 3, engine.window_steps), (1.0,) * 4)
         dropped.cancel()
         counting.gate.set()
         await first

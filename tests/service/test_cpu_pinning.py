@@ -74,7 +74,7 @@ def test_engine_pool_threads_run_on_every_cpu_when_a_pinned_thread_starts_them()
     rng = np.random.default_rng(0)
     scenes = []
     for _ in range(8):  # 160 agents: split into two calls, so the pool runs them
-        window = np.cumsum(rng.normal(0.1, 0.05, (20, 10, 2)), axis=1)
+        window = np.cumsum(rng.normal(0.1, 0.05, (20, engine.window_steps, 2)), axis=1)
         scenes.append(SceneInput(window, window[:, -1] + 4.0))
 
     def predict_pinned() -> None:
