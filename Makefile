@@ -52,7 +52,7 @@ train-real: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --init models/sfmgnet-synthetic.pt \
 		--out models
 
-# Leave one scene out: each scene scored by a model trained on the others (about 30 min).
+# Leave one scene out: each scene scored by a model trained on the others (about 20 min).
 loso: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
 		--out runs/loso --json runs/loso.json

@@ -28,6 +28,7 @@ from sfmgnet.engine_contract import (
     INPUT_NAMES,
     OUTPUT_NAMES,
     OUTPUT_STEP_S,
+    WINDOW_STEPS,
     contract_description,
 )
 from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
@@ -63,7 +64,7 @@ class RolloutGraph(nn.Module):
 
 
 def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int,
-                   seed: int = 0, window_steps: int = 10) -> dict[str, np.ndarray]:
+                   seed: int = 0, window_steps: int = WINDOW_STEPS) -> dict[str, np.ndarray]:
     """A random but plausible batch in the graph's input format: walkers at 0.5–1.8 m/s in a
     10 m square, a third of them in groups, random walls and pillars; windows of
     ``window_steps`` positions at 0.1 s with 1 cm of noise."""

@@ -10,6 +10,7 @@ import numpy as np
 
 from model_export.onnx_export import RolloutGraph, example_inputs, torch_outputs
 from sfmgnet.engine import Engine
+from sfmgnet.engine_contract import WINDOW_STEPS
 
 
 def compare(graph: RolloutGraph, engine: Engine, batches: Iterable[dict[str, np.ndarray]]
@@ -31,7 +32,7 @@ def compare(graph: RolloutGraph, engine: Engine, batches: Iterable[dict[str, np.
 
 
 def random_batches(n_scenes: int, seed: int = 0, scenes_per_batch: int = 20,
-                   window_steps: int = 10) -> Iterable[dict[str, np.ndarray]]:
+                   window_steps: int = WINDOW_STEPS) -> Iterable[dict[str, np.ndarray]]:
     """``n_scenes`` random scenes in batches of varied shape: A from 1 to 40, M from 0 to 6,
     C from 0 to 3 (A = 1 and M = C = 0 included), some with everyone in one group."""
     rng = np.random.default_rng(seed)

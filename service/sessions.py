@@ -17,9 +17,9 @@ import numpy as np
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalTracker
 
-#: Observations kept per track: enough for the 0.9 s window and the 1.2 s heading at any rate
-#: down to 0.1 s between snapshots.
-HISTORY_LIMIT = 24
+#: Observations kept per track: enough for the default model's 2.8 s window (29 positions at
+#: 0.1 s) at any rate down to 0.1 s between snapshots, with a margin for jitter.
+HISTORY_LIMIT = 36
 
 
 @dataclass

@@ -163,11 +163,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         known: dict[str, object] = {"cv": TeacherForcedConstantVelocity()}
     else:
         known = dict(baseline_predictors())
-    from sfmgnet.evaluate.network_predictor import ABLATION_SUFFIXES, KINEMATIC_SUFFIX
+    from sfmgnet.evaluate.network_predictor import ALL_SUFFIXES
 
     families = {"sfmgnet": args.model, "sfmgnet-synthetic": args.synthetic_model}
-    network_names = {prefix + suffix: prefix for prefix in families
-                     for suffix in (*ABLATION_SUFFIXES, KINEMATIC_SUFFIX)}
+    network_names = {prefix + suffix: prefix for prefix in families for suffix in ALL_SUFFIXES}
     all_names = [*network_names, "sfmgnet-onnx"]
     seen: dict[str, list[str]] = {}
     for prefix in dict.fromkeys(network_names[n] for n in args.predictors if n in network_names):
@@ -179,7 +178,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         except (FileNotFoundError, ValueError) as error:
             flag = "--model" if prefix == "sfmgnet" else "--synthetic-model"
             raise CommandError(f"{flag}: {error}") from error
-        for suffix in (*ABLATION_SUFFIXES, KINEMATIC_SUFFIX):
+        for suffix in ALL_SUFFIXES:
             seen[prefix + suffix] = training_scenes(families[prefix])
     if "sfmgnet-onnx" in args.predictors and not teacher_forced:
         from sfmgnet.engine import Engine

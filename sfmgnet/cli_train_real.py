@@ -24,7 +24,8 @@ def add_real_arguments(train: argparse.ArgumentParser, name_list: Any, positive_
     real.add_argument("--loso", action="store_true",
                       help="leave one scene out: for each of --real-scenes, train on the "
                            "others and evaluate on it; print the table (writes no shipped "
-                           "weights; the fold models go under --out/<scene>/)")
+                           "weights; the fold models go under --out/<scene>/, runs/loso/ "
+                           "unless --out is given)")
     real.add_argument("--data-root", type=Path, default=None,
                       help="OpenTraj-layout data root (default: $SFMGNET_DATA)")
     real.add_argument("--steps", type=positive_int, default=500, help="optimiser steps")
@@ -85,11 +86,12 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
             print(f"step {entry['step']}: train loss {entry['train_loss']:.4f}, validation "
                   f"{entry['validation_loss']:.4f}", flush=True)
 
+    # The fold models are runs, not shipped weights: --out's default (models) is not theirs.
+    out = Path("runs/loso") if args.loso and args.out == Path("models") else args.out
     try:
         if args.loso:
             results = leave_one_scene_out(scenes, init, config,
-                                          _loso_baselines(args, command_error), args.out,
-                                          progress)
+                                          _loso_baselines(args, command_error), out, progress)
         else:
             result, source, losses = train_real_model(scenes, init, config, progress)
             card = write_real_model(result, source, losses, scenes, init, config, args.out)

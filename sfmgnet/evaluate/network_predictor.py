@@ -13,6 +13,7 @@ import torch
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M
 from sfmgnet.engine import Engine
+from sfmgnet.engine_contract import WINDOW_STEPS
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
 from sfmgnet.evaluate.windows import WindowBatch
@@ -30,12 +31,15 @@ DEFAULT_SYNTHETIC_MODEL = Path("models/sfmgnet-synthetic.pt")
 ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"}
 #: The forces-off ablation, named on request (``sfmgnet-kinematic``); not in Table 2.
 KINEMATIC_SUFFIX = "-kinematic"
+#: Every predictor name suffix a network family has → its module mask.
+ALL_SUFFIXES = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
 
 __all__ = ["load_network", "network_inputs", "network_predictors"]
 
 
 def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: str,
-                   ablation: str = "full", window_steps: int = 10) -> dict[str, np.ndarray]:
+                   ablation: str = "full", window_steps: int = WINDOW_STEPS
+                   ) -> dict[str, np.ndarray]:
     """A WindowBatch in the rollout graph's input format (``engine_contract.INPUTS``): the
     0.4 s history interpolated to the model's 0.1 s window of ``window_steps`` positions, the
     goal point 10 m along the chosen goal direction. The torch predictor and the ONNX one both
@@ -139,6 +143,5 @@ def network_predictors(model: Path, goal_source: str | None = None,
         raise ValueError(f"{model}: the teacher-forced protocol is the paper's, defined for "
                          "its synthetic-trained model only")
     kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
-    suffixes = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
     return {prefix + suffix: kind(net, prefix + suffix, ablation, goal_source=goal_source)
-            for suffix, ablation in suffixes.items()}
+            for suffix, ablation in ALL_SUFFIXES.items()}

@@ -62,8 +62,10 @@ def annotated_track(window: Tensor) -> Tensor:
         window: (S, A, n, 2) at 0.1 s with n ≥ 29 [m].
     """
     n = window.shape[2]
-    start = n - TRACK_WINDOW_STEPS
-    return window[:, :, start::SIM_STEPS_PER_ANNOTATION]
+    if n < TRACK_WINDOW_STEPS:  # a static shape: resolved when the graph is traced
+        raise ValueError(f"window: {n} positions, the track estimate needs at least "
+                         f"{TRACK_WINDOW_STEPS} (2.8 s at 0.1 s)")
+    return window[:, :, n - TRACK_WINDOW_STEPS::SIM_STEPS_PER_ANNOTATION]
 
 
 def track_statistics(track: Tensor) -> Tensor:
@@ -75,7 +77,8 @@ def track_statistics(track: Tensor) -> Tensor:
     3. recent ratio     |d_6| / (mean|d| + ε): the last step against the mean;
     4. noise signature  Σ Δd_k·Δd_(k+1) / (Σ|Δd_k|² + ε²): about −½ for white position noise,
        ≥ 0 for a real turn or speed change;
-    5. slowing          |d_4 + d_5 + d_6| / 3 / (mean|d| + ε).
+    5. recent mean      |d_4 + d_5 + d_6| / 3 / (mean|d| + ε): the last 1.2 s's speed against
+       the whole track's (below 1 for a walker slowing down).
     """
     d = track[:, :, 1:] - track[:, :, :-1]  # (S, A, 7, 2) displacements
     dd = d[:, :, 1:] - d[:, :, :-1]  # (S, A, 6, 2) second differences
@@ -89,9 +92,9 @@ def track_statistics(track: Tensor) -> Tensor:
     lagged = (dd[:, :, 1:] * dd[:, :, :-1]).sum(dim=(-1, -2))
     energy = (dd * dd).sum(dim=(-1, -2))
     signature = lagged / (energy + _STEP_FLOOR_M**2)
-    slowing = torch.linalg.vector_norm(d[:, :, -3:].sum(dim=2), dim=-1) / 3.0 / scale
+    recent_mean = torch.linalg.vector_norm(d[:, :, -3:].sum(dim=2), dim=-1) / 3.0 / scale
     return torch.stack([mean_step / ANNOTATION_STEP_S, roughness, straightness, recent,
-                        signature, slowing], dim=-1)
+                        signature, recent_mean], dim=-1)
 
 
 class TrackKinematics(nn.Module):
@@ -100,12 +103,11 @@ class TrackKinematics(nn.Module):
 
     def __init__(self, hidden: int = 16) -> None:
         super().__init__()
-        n_steps = TRACK_ANNOTATIONS - 1
-        self.n_steps = n_steps
+        n_steps = TRACK_ANNOTATIONS - 1  # displacements of the track
         self.hidden = nn.Linear(N_STATISTICS, hidden)
         # Heads start at zero weight, so the initial estimate is the biases' alone: cv3.
         self.velocity_logits = nn.Linear(hidden, n_steps)
-        self.position_weights = nn.Linear(hidden, TRACK_ANNOTATIONS - 1)
+        self.position_weights = nn.Linear(hidden, n_steps)
         self.gains = nn.Linear(hidden, 2)
         for head in (self.velocity_logits, self.position_weights, self.gains):
             nn.init.zeros_(head.weight)

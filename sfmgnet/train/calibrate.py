@@ -18,11 +18,7 @@ import sfmgnet
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import GOAL_SOURCES
 from sfmgnet.evaluate.harness import evaluate
-from sfmgnet.evaluate.network_predictor import (
-    ABLATION_SUFFIXES,
-    KINEMATIC_SUFFIX,
-    SFMGNetPredictor,
-)
+from sfmgnet.evaluate.network_predictor import ALL_SUFFIXES, SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
@@ -32,6 +28,7 @@ from sfmgnet.train.real import (
     RealTrainConfig,
     RealTrainResult,
     SceneSamples,
+    balanced_loss,
     scene_samples,
     time_split,
     train_calibrated,
@@ -85,8 +82,8 @@ def validation_samples(scenes: Mapping[str, WindowBatch], config: RealTrainConfi
 def validation_loss(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples],
                     config: RealTrainConfig) -> float:
     """Validation loss (ADE + w·FDE), the scenes weighted equally."""
-    errors = validation_errors(net.float(), samples, SFMGParams())
-    return float(np.mean([e["ade"] + config.fde_weight * e["fde"] for e in errors.values()]))
+    return balanced_loss(validation_errors(net.float(), samples, SFMGParams()),
+                         config.fde_weight)
 
 
 def choose_forces(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
@@ -180,10 +177,9 @@ def fold_predictors(net: CalibratedSFMGNet, goal_source: str) -> list[Predictor]
     """The fold's model and its ablations: sfmgnet, sfmgnet-att, -abr, -abrpr, and
     -kinematic (every force off: where the error goes without the physics)."""
     net = net.double().eval()
-    suffixes = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
     return [SFMGNetPredictor(net, "sfmgnet" + suffix, ablation, goal_config=GoalConfig(),
                              goal_source=goal_source)
-            for suffix, ablation in suffixes.items()]
+            for suffix, ablation in ALL_SUFFIXES.items()]
 
 
 def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,

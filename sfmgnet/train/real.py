@@ -262,7 +262,8 @@ def validation_errors(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples
     return errors
 
 
-def _balanced_loss(errors: Mapping[str, Mapping[str, float]], fde_weight: float) -> float:
+def balanced_loss(errors: Mapping[str, Mapping[str, float]], fde_weight: float) -> float:
+    """The scenes' mean of ADE + ``fde_weight`` × FDE (every scene weighs the same) [m]."""
     return float(np.mean([e["ade"] + fde_weight * e["fde"] for e in errors.values()]))
 
 
@@ -311,7 +312,7 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
     trainable = [p for p in net.parameters() if p.requires_grad]
     optimiser = torch.optim.Adam(trainable, lr=config.lr)
     initial = validation_errors(net, validation_samples, params)
-    best_loss, best_step = _balanced_loss(initial, config.fde_weight), 0
+    best_loss, best_step = balanced_loss(initial, config.fde_weight), 0
     best_state = copy.deepcopy(net.state_dict())
     best = initial
     history: list[dict[str, Any]] = [{"step": 0, "validation": initial}]
@@ -327,7 +328,7 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
             if config.noise_augment_m > 0:
                 chosen = with_annotation_noise(chosen, config.noise_augment_m, rng)
             part = scene_samples(chosen, config.goal_source, net.window_steps)
-            part = part.take(np.arange(part.n_entries))
+            part = part.take(np.arange(part.n_entries))  # trimmed to its own largest scene
             if config.augment:
                 part = augmented(part, rng)
             part.inputs["module_mask"] = module_mask
@@ -340,7 +341,7 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
         train_losses.append(float(loss.detach()))
         if step % config.validate_every == 0 or step == config.steps:
             errors = validation_errors(net, validation_samples, params)
-            validation_loss = _balanced_loss(errors, config.fde_weight)
+            validation_loss = balanced_loss(errors, config.fde_weight)
             entry = {"step": step, "train_loss": float(loss.detach()), "grad_norm": grad_norm,
                      "validation": errors, "validation_loss": validation_loss,
                      "constants": net.constants()}

@@ -8,11 +8,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from sfmgnet.evaluate.canonical import CANONICAL_SCENES, canonical_forces, cosine
 from sfmgnet.evaluate.network_predictor import load_network
+from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.physics.forces import Obstacles
+from sfmgnet.tracks import grid_windows
 
 GOAL, OBSTACLE, PEDESTRIAN, GROUP, TOTAL = range(5)
 SCENES = {scene.title: scene for scene in CANONICAL_SCENES}
@@ -92,3 +96,24 @@ def test_group_leader_is_held_back_and_the_follower_is_not(net):
             analytic[0, GROUP])
     assert torch.linalg.vector_norm(follower) < 0.1 * torch.linalg.vector_norm(leader)
     assert torch.all(network[:, OBSTACLE] == 0)
+
+
+def test_a_standing_person_stays_put():
+    """Someone standing, annotated with 3 cm of jitter: after 4.8 s the real-data model has
+    moved 90% of them less than 25 cm (6 cm median today), under a fifth of what constant
+    velocity does (it sends them off along the last jitter, 58 cm median)."""
+    model = load_network(REAL)
+    rng = np.random.default_rng(0)
+    n = 200
+    history = rng.normal(0.0, 0.03, (n, 1, 8, 2)) + np.array([3.0, 4.0])
+    window = torch.from_numpy(grid_windows(history, np.ones((n, 1, 8), bool), 0.4,
+                                           model.window_steps))
+    goal = window[:, :, -1] + torch.tensor([10.0, 0.0], dtype=torch.float64)
+    with torch.no_grad():
+        result = network_rollout(model, window, torch.ones(n, 1, dtype=torch.bool), goal,
+                                 torch.full((n, 1), -1), Obstacles.empty(n, torch.float64),
+                                 torch.ones(4, dtype=torch.float64))
+    drift = np.linalg.norm(result.positions[:, 0, -1].numpy() - history[:, 0, -1], axis=-1)
+    cv_drift = 12 * np.linalg.norm(history[:, 0, -1] - history[:, 0, -2], axis=-1)
+    assert np.percentile(drift, 90) < 0.25, np.percentile(drift, 90)
+    assert np.median(drift) < 0.2 * np.median(cv_drift)
