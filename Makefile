@@ -1,12 +1,15 @@
 # Two commands on a fresh machine: `make run` and `make test`.
-# Each creates .venv if missing and installs what it needs: torch first, pinned to the CPU
-# build this machine's pip finds (any other torch spec pulls a CUDA build of several GB).
+# Each creates .venv if missing and installs what it needs: `make run` only what serving needs
+# (the `serve` extra, as the Dockerfile: no torch), `make test` everything, torch first, pinned
+# to the CPU build this machine's pip finds (any other torch spec pulls a CUDA build of
+# several GB).
 
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
+SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
 	export openapi clean
@@ -16,10 +19,16 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
 	$(BIN)/python -m pip install --quiet -e ".[serve,train,plot,dev]"
+	touch $@ $(SERVE_STAMP)
+
+$(SERVE_STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[serve]"
 	touch $@
 
 # Serve the shipped model (models/sfmgnet.onnx): Swagger UI at http://127.0.0.1:8000/docs.
-run: $(STAMP)
+run: $(SERVE_STAMP)
 	$(BIN)/sfmgnet serve --host 127.0.0.1 --port 8000 --model models/sfmgnet.onnx
 
 lint: $(STAMP)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Protocol, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 
@@ -58,10 +58,7 @@ class SceneFields(Strict):
     frame_id: str | None = Field(default=None, max_length=128)
 
     def _check_groups(self, ids: list[str]) -> None:
-        known = set(ids)
-        if len(known) != len(ids):
-            duplicates = sorted({i for i in ids if ids.count(i) > 1})
-            raise ValueError(f"agents: duplicate id(s) {', '.join(duplicates)}")
+        known = set(ids)  # unique: each request's own ``agents`` validator checks it
         seen: dict[str, int] = {}
         for g, members in enumerate(self.groups):
             for member in members:
@@ -73,6 +70,22 @@ class SceneFields(Strict):
                 seen[member] = g
 
 
+class _WithId(Protocol):
+    id: str
+
+
+AgentT = TypeVar("AgentT", bound=_WithId)
+
+
+def unique_ids(agents: list[AgentT]) -> list[AgentT]:
+    """``agents`` if no two share an id (a field validator, so the error names ``agents``)."""
+    ids = [a.id for a in agents]
+    if len(set(ids)) != len(ids):
+        duplicates = sorted({i for i in ids if ids.count(i) > 1})
+        raise ValueError(f"duplicate id(s) {', '.join(duplicates)}")
+    return agents
+
+
 class SnapshotAgent(Strict):
     id: AgentId
     position: Point
@@ -81,6 +94,7 @@ class SnapshotAgent(Strict):
 class SnapshotRequest(SceneFields):
     timestamp: Timestamp = Field(description="[s], increasing within a session")
     agents: list[SnapshotAgent] = Field(min_length=1)
+    _unique_agents = field_validator("agents")(unique_ids)
 
     @model_validator(mode="after")
     def _consistent(self) -> SnapshotRequest:
@@ -109,6 +123,7 @@ class PredictRequest(SceneFields):
     timestamp: Timestamp | None = Field(
         default=None, description="[s]; default the latest history time")
     agents: list[HistoryAgent] = Field(min_length=1)
+    _unique_agents = field_validator("agents")(unique_ids)
 
     @model_validator(mode="after")
     def _consistent(self) -> PredictRequest:

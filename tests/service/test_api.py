@@ -125,6 +125,17 @@ def test_bad_snapshots_are_422_problems_that_name_the_field(client, snapshot_bod
     assert client.get("/v1/sessions/s").status_code == 404  # nothing created
 
 
+def test_duplicate_ids_name_the_agents_field(client, snapshot_body):
+    body = copy.deepcopy(snapshot_body)
+    body["agents"].append(dict(body["agents"][0]))
+    response = client.post("/v1/sessions/s/snapshots", content=json.dumps(body),
+                           headers={"content-type": "application/json"})
+    assert response.status_code == 422
+    errors = response.json()["errors"]
+    assert errors == [{"field": "agents",
+                       "reason": f"duplicate id(s) {body['agents'][0]['id']}"}], errors
+
+
 def test_nan_coordinates_are_refused(client, snapshot_body):
     response = client.post("/v1/sessions/s/snapshots", content=nan_body(snapshot_body),
                            headers={"content-type": "application/json"})

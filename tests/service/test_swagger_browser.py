@@ -18,10 +18,14 @@ CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 
 @pytest.fixture
 def browser():
-    if CHROMIUM is None or DRIVER is None:
+    missing = [name for name, path in (("chromium", CHROMIUM), ("chromedriver", DRIVER))
+               if path is None]
+    if missing:
+        what = " and ".join(missing)
         if REQUIRED:
-            pytest.fail("chromium / chromedriver not installed (.ci/run installs them)")
-        pytest.skip("no chromium here; CI runs this test (SFMGNET_REQUIRE_BROWSER=1)")
+            pytest.fail(f"{what} not installed (.ci/run installs Debian's chromium and "
+                        "chromium-driver)")
+        pytest.skip(f"no {what} here; CI runs this test (SFMGNET_REQUIRE_BROWSER=1)")
     from selenium import webdriver
 
     options = webdriver.ChromeOptions()
