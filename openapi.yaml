@@ -730,6 +730,10 @@ components:
           maxItems: 2
           minItems: 2
           title: Position
+          description: '[m] the most probable goal hypothesis: where a constant-turn-rate
+            arc of 8 m from the track''s estimate ends, or one of the scene''s destinations.
+            A look-ahead point, not a destination: an arc''s end is pushed back out
+            to 8 m once the walker comes within 4 m of it.'
         direction:
           prefixItems:
           - type: number
@@ -738,15 +742,22 @@ components:
           maxItems: 2
           minItems: 2
           title: Direction
+          description: e_α, the unit mixture Σ μ_k e_k of the directions to every
+            hypothesis
         probability:
           type: number
           title: Probability
+          description: the IMM probability μ of that hypothesis
       type: object
       required:
       - position
       - direction
       - probability
       title: GoalOut
+      description: 'The session''s IMM goal estimate of one track (``GET /v1/sessions/{id}``
+        has all its
+
+        hypotheses).'
     HTTPValidationError:
       properties:
         detail:

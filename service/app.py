@@ -79,6 +79,20 @@ def _example(name: str) -> dict[str, Any]:
     return json.loads((EXAMPLES / name).read_text())
 
 
+def route_template(scope: Scope) -> str:
+    """The route label of a handled request: the API route's template, which FastAPI records
+    in the scope; for a plain Starlette route (the schema, ``/openapi.json``) or a mount (the
+    docs assets), which record only their endpoint, the first path segment, with ``/{path}``
+    for what lies below it; "unmatched" where nothing matched."""
+    route = scope.get("route")
+    if route is not None:
+        return str(route.path)
+    if "endpoint" not in scope:
+        return "unmatched"
+    _, first, *rest = str(scope["path"]).split("/", 2)
+    return f"/{first}" + ("/{path}" if rest else "")
+
+
 class RequestMetrics:
     """Count and time every HTTP request by route template and status (pure ASGI: Starlette's
     ``BaseHTTPMiddleware`` ran each request through an extra task and memory stream, about
@@ -103,8 +117,7 @@ class RequestMetrics:
         try:
             await self.app(scope, receive, send_noting_status)
         finally:
-            # The router records the matched route in the scope it was given.
-            template = getattr(scope.get("route"), "path", "unmatched")
+            template = route_template(scope)
             self.requests.labels(template, scope["method"], str(status)).inc()
             self.latency.labels(template).observe(time.perf_counter() - started)
 

@@ -8,6 +8,7 @@ from typing import Annotated, Literal, Protocol, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from sfmgnet.config import GoalConfig
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 
 #: A coordinate [m]: finite, within a 1000 km square (farther is a unit or frame mistake).
@@ -150,10 +151,22 @@ class ModelInfo(BaseModel):
     sha256: str
 
 
+_GOALS = GoalConfig()
+
+
 class GoalOut(BaseModel):
-    position: tuple[float, float]
-    direction: tuple[float, float]
-    probability: float
+    """The session's IMM goal estimate of one track (``GET /v1/sessions/{id}`` has all its
+    hypotheses)."""
+
+    position: tuple[float, float] = Field(description=(
+        "[m] the most probable goal hypothesis: where a constant-turn-rate arc of "
+        f"{_GOALS.look_ahead_m:g} m from the track's estimate ends, or one of the scene's "
+        "destinations. A look-ahead point, not a destination: an arc's end is pushed back "
+        f"out to {_GOALS.look_ahead_m:g} m once the walker comes within "
+        f"{_GOALS.regenerate_distance_fraction * _GOALS.look_ahead_m:g} m of it."))
+    direction: tuple[float, float] = Field(description=(
+        "e_α, the unit mixture Σ μ_k e_k of the directions to every hypothesis"))
+    probability: float = Field(description="the IMM probability μ of that hypothesis")
 
 
 class AgentPrediction(BaseModel):

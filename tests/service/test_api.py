@@ -285,6 +285,17 @@ def test_model_health_ready_and_metrics(client, predict_body):
     assert 'sfmgnet_requests_total{method="POST",route="/v1/predict",status="200"}' in metrics
     assert "sfmgnet_inference_seconds_count" in metrics
     assert client.get("/nowhere").json()["status"] == 404
+    # The schema and the docs assets get their own labels, not "unmatched".
+    client.get("/openapi.json")
+    page = client.get("/docs").text
+    asset = next(part for part in page.split('"') if part.endswith("swagger-ui.css"))
+    client.get(asset)
+    metrics = client.get("/metrics").text
+    assert 'route="/openapi.json",status="200"' in metrics
+    assert 'route="/docs",status="200"' in metrics
+    prefix = asset.split("/")[1]
+    assert f'route="/{prefix}/{{path}}",status="200"' in metrics, metrics
+    assert 'route="unmatched",status="404"' in metrics
 
 
 def test_docs_are_served_without_a_cdn(client):
