@@ -422,15 +422,14 @@ def cmd_export(args: argparse.Namespace) -> None:
         raise CommandError(f"export needs the 'train' extra ({error.name} is missing)") from error
     from sfmgnet.engine import Engine, card_path_for, file_sha256
     from sfmgnet.evaluate.network_predictor import network_inputs
+    from sfmgnet.evaluate.network_predictor import training_card as read_training_card
     from sfmgnet.nn.weights import load_network
 
     if not args.model.is_file():
         raise CommandError(f"--model: no such file: {args.model}")
     if args.out.suffix != ".onnx":
         raise CommandError(f"--out: {args.out} must end in .onnx (its card is the .json beside)")
-    training_card_path = args.model.with_suffix(".train.json")
-    training_card = (json.loads(training_card_path.read_text())
-                     if training_card_path.is_file() else {})
+    training_card = read_training_card(args.model)
     goal_source = args.goal_source or training_card.get("goal_source", DEFAULT_GOAL_SOURCE)
     try:
         metadata = export_rollout(args.model, args.out, training_card, args.evaluate_every)

@@ -29,6 +29,7 @@ from torch import Tensor
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+from sfmgnet.evaluate.metrics import displacement_errors
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import PRED_STEPS, WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
@@ -241,24 +242,23 @@ def displacement_loss(predicted: Tensor, samples: SceneSamples, fde_weight: floa
 
 def validation_errors(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples],
                       params: SFMGParams, chunk: int = 128) -> dict[str, dict[str, float]]:
-    """ADE and FDE of ``net`` on each scene's samples [m]."""
+    """ADE and FDE of ``net`` on each scene's samples [m], by the evaluation's own
+    ``displacement_errors``."""
     errors = {}
     with torch.no_grad():
         for name, scene in samples.items():
-            ade_sum = fde_sum = 0.0
-            count = 0
+            ade, fde = [], []
             for start in range(0, scene.n_entries, chunk):
                 part = scene.take(np.arange(start, min(start + chunk, scene.n_entries)))
-                if not part.target_mask.any():
-                    continue
-                predicted = predict(net, part, params)
-                error = torch.linalg.vector_norm(predicted - part.future, dim=-1)[
-                    part.target_mask]
-                ade_sum += float(error.mean(dim=1).sum())
-                fde_sum += float(error[:, -1].sum())
-                count += int(part.target_mask.sum())
-            errors[name] = {"ade": ade_sum / max(count, 1), "fde": fde_sum / max(count, 1),
-                            "windows": count}
+                predicted = predict(net, part, params).double().numpy()
+                a, f = displacement_errors(predicted, part.future.double().numpy(),
+                                           part.target_mask.numpy())
+                ade.append(a)
+                fde.append(f)
+            ade_all, fde_all = np.concatenate(ade), np.concatenate(fde)
+            count = len(ade_all)
+            errors[name] = {"ade": float(ade_all.mean()) if count else 0.0,
+                            "fde": float(fde_all.mean()) if count else 0.0, "windows": count}
     return errors
 
 
