@@ -11,7 +11,7 @@ TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 SERVE_STAMP := $(VENV)/.installed-serve
 
-.PHONY: run test lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
+.PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -36,6 +36,10 @@ lint: $(STAMP)
 
 test: lint
 	$(BIN)/python -m pytest
+
+# Everything but the tests marked slow (the 60 s load runs, the wheel install): for iteration.
+test-fast: lint
+	$(BIN)/python -m pytest -m "not slow"
 
 bench-sim: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

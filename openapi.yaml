@@ -104,12 +104,80 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PredictionResponse'
-        '422':
-          description: Validation Error
+        '401':
+          description: No valid API key (only when keys are configured)
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '409':
+          description: The snapshot does not follow the session (frame, time, destinations)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/stale-snapshot
+                title: Stale snapshot
+                status: 409
+                detail: timestamp 12.0 is not after the session's last 12.4
+                instance: /v1/...
+        '413':
+          description: Body over the size limit
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/request-too-large
+                title: Request too large
+                status: 413
+                detail: body over the limit of 4194304 bytes
+                instance: /v1/...
+        '415':
+          description: POST body not declared application/json
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unsupported-media-type
+                title: Unsupported media type
+                status: 415
+                detail: content-type must be application/json, got text/plain
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /v1/sessions/{session_id}:
     get:
       tags:
@@ -133,12 +201,56 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/SessionState'
-        '422':
-          description: Validation Error
+        '401':
+          description: No valid API key (only when keys are configured)
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '404':
+          description: No such session for this API key (it may have expired)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/session-not-found
+                title: Session not found
+                status: 404
+                detail: no session 'lobby' (it may have expired)
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
     delete:
       tags:
       - sessions
@@ -157,12 +269,56 @@ paths:
       responses:
         '204':
           description: Successful Response
-        '422':
-          description: Validation Error
+        '401':
+          description: No valid API key (only when keys are configured)
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '404':
+          description: No such session for this API key (it may have expired)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/session-not-found
+                title: Session not found
+                status: 404
+                detail: no session 'lobby' (it may have expired)
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /v1/predict:
     post:
       tags:
@@ -394,12 +550,68 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/PredictionResponse'
-        '422':
-          description: Validation Error
+        '401':
+          description: No valid API key (only when keys are configured)
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '413':
+          description: Body over the size limit
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/request-too-large
+                title: Request too large
+                status: 413
+                detail: body over the limit of 4194304 bytes
+                instance: /v1/...
+        '415':
+          description: POST body not declared application/json
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unsupported-media-type
+                title: Unsupported media type
+                status: 415
+                detail: content-type must be application/json, got text/plain
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /v1/batch:
     post:
       tags:
@@ -419,12 +631,68 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/BatchResponse'
-        '422':
-          description: Validation Error
+        '401':
+          description: No valid API key (only when keys are configured)
           content:
-            application/json:
+            application/problem+json:
               schema:
-                $ref: '#/components/schemas/HTTPValidationError'
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '413':
+          description: Body over the size limit
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/request-too-large
+                title: Request too large
+                status: 413
+                detail: body over the limit of 4194304 bytes
+                instance: /v1/...
+        '415':
+          description: POST body not declared application/json
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unsupported-media-type
+                title: Unsupported media type
+                status: 415
+                detail: content-type must be application/json, got text/plain
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /v1/model:
     get:
       tags:
@@ -440,6 +708,30 @@ paths:
                 additionalProperties: true
                 type: object
                 title: Response Get Model V1 Model Get
+        '401':
+          description: No valid API key (only when keys are configured)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /healthz:
     get:
       tags:
@@ -468,6 +760,18 @@ paths:
           content:
             application/json:
               schema: {}
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /metrics:
     get:
       tags:
@@ -758,15 +1062,6 @@ components:
         has all its
 
         hypotheses).'
-    HTTPValidationError:
-      properties:
-        detail:
-          items:
-            $ref: '#/components/schemas/ValidationError'
-          type: array
-          title: Detail
-      type: object
-      title: HTTPValidationError
     HistoryAgent:
       properties:
         id:
@@ -1120,29 +1415,60 @@ components:
       - observations
       - last_seen
       title: TrackState
-    ValidationError:
+    FieldError:
       properties:
-        loc:
-          items:
-            anyOf:
-            - type: string
-            - type: integer
-          type: array
-          title: Location
-        msg:
+        field:
+          description: the offending field, e.g. agents[0].position; 'body' for the
+            whole body
+          title: Field
           type: string
-          title: Message
-        type:
+        reason:
+          title: Reason
           type: string
-          title: Error Type
-        input:
-          title: Input
-        ctx:
-          type: object
-          title: Context
-      type: object
       required:
-      - loc
-      - msg
+      - field
+      - reason
+      title: FieldError
+      type: object
+    ProblemDetails:
+      description: 'An RFC 9457 problem, as every error of the API is answered (``application/problem+
+
+        json``).'
+      properties:
+        type:
+          description: 'https://sfmgnet.invalid/problems/<kind>: the kind of problem,
+            stable across versions (what a client branches on)'
+          title: Type
+          type: string
+        title:
+          description: short, fixed per kind
+          title: Title
+          type: string
+        status:
+          title: Status
+          type: integer
+        detail:
+          description: this occurrence, naming the field and the reason
+          title: Detail
+          type: string
+        instance:
+          description: the request path
+          title: Instance
+          type: string
+        errors:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/FieldError'
+            type: array
+          - type: 'null'
+          default: null
+          description: each invalid field (422, 409)
+          title: Errors
+      required:
       - type
-      title: ValidationError
+      - title
+      - status
+      - detail
+      - instance
+      title: ProblemDetails
+      type: object

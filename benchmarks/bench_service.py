@@ -36,8 +36,8 @@ import uvicorn
 
 from clients.load import Connection
 from service.app import create_app
-from service.settings import Settings
-from sfmgnet.cli import engine_cpu_of, uvicorn_options
+from service.server import uvicorn_options
+from service.settings import Settings, parse_engine_cpu
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
 
@@ -70,7 +70,8 @@ class ConstantVelocityEngine:
 
 def serve_constant_velocity(port: int) -> None:
     """A server process like ``sfmgnet serve``'s, with the constant-velocity engine."""
-    settings = Settings(model_path=Path("models/sfmgnet.onnx"), engine_cpu=engine_cpu_of("auto"))
+    settings = Settings(model_path=Path("models/sfmgnet.onnx"),
+                        engine_cpu=parse_engine_cpu("auto"))
     options = {**uvicorn_options("127.0.0.1", port), "log_level": "warning"}
     uvicorn.run(create_app(settings, engine=ConstantVelocityEngine()), **options)
 

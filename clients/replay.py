@@ -14,6 +14,7 @@ import numpy as np
 from clients.http_client import SFMGNetClient
 from sfmgnet.contract import HORIZON_STEPS
 from sfmgnet.data.base import Recording
+from sfmgnet.evaluate.metrics import displacement_errors
 
 #: A prediction is scored like a protocol window: the agent was seen at this many frames
 #: (3.2 s) and the truth covers the whole horizon.
@@ -108,9 +109,10 @@ def score(result: ReplayResult, frames: Sequence[Frame]) -> None:
         if not all(agent_id in seen[f] for f in [*past, *future[:len(trajectory)]]):
             continue
         truth = np.array([seen[f][agent_id] for f in future[:len(trajectory)]])
-        distance = np.linalg.norm(trajectory - truth, axis=1)
-        result.ade.append(float(distance.mean()))
-        result.fde.append(float(distance[-1]))
+        ade, fde = displacement_errors(np.asarray(trajectory)[None, None], truth[None, None],
+                                       np.ones((1, 1), dtype=bool))
+        result.ade.append(float(ade[0]))
+        result.fde.append(float(fde[0]))
 
 
 def plot_replay(frames: Sequence[Frame], result: ReplayResult, out: Path,

@@ -1,23 +1,25 @@
-"""Sessions in Redis, shared by several server processes.
+"""Sessions in Redis, shared by several server processes (the :class:`~service.session_store.
+SessionStore` interface).
 
-A session is one Redis hash: ``version`` and ``state``, the whole session as JSON (track
-histories, obstacles, the IMM tracker's arrays as lists; never pickle). Writes are
-compare-and-set on the version in one Lua script, so two replicas applying snapshots to one
-session never lose one: the loser reloads and applies its snapshot again. Idle sessions expire
-by Redis TTL.
+A session is one Redis hash at ``sfmgnet:session:<owner>:<session id>`` (the owner is a digest
+of the API key that created it, never the key; "-" with auth off): ``version`` and ``state``,
+the whole session as JSON (track histories, obstacles, the IMM tracker's arrays as lists; never
+pickle). Writes are compare-and-set on the version in one Lua script, so two replicas applying
+snapshots to one session never lose one: the loser reloads and applies its snapshot again.
+Idle sessions expire by Redis TTL.
 """
 
 from __future__ import annotations
 
 import json
+from contextlib import AbstractAsyncContextManager
 from typing import Any
 
 import redis.asyncio as redis
 from redis.exceptions import RedisError
 
 from service.schemas import ObstaclesIn
-from service.sessions import Session
-from sfmgnet.config import GoalConfig
+from service.session_store import Session, StoreUnavailableError, no_lock
 from sfmgnet.goals.tracker import GoalTracker, state_to_json
 
 _PREFIX = "sfmgnet:session:"
@@ -33,13 +35,14 @@ return 0
 """
 
 
-class StoreUnavailableError(RuntimeError):
-    """Redis did not answer; nothing was written."""
+def session_key(owner: str, session_id: str) -> str:
+    return f"{_PREFIX}{owner or '-'}:{session_id}"
 
 
 def session_to_json(session: Session) -> str:
     return json.dumps({
         "session_id": session.session_id,
+        "owner": session.owner,
         "frame_id": session.frame_id,
         "destinations": [list(d) for d in session.destinations],
         "histories": {k: [list(h) for h in v] for k, v in session.histories.items()},
@@ -55,6 +58,7 @@ def session_from_json(text: str | bytes) -> Session:
     obstacles = data["obstacles"]
     return Session(
         session_id=data["session_id"],
+        owner=data["owner"],
         frame_id=data["frame_id"],
         destinations=tuple(tuple(d) for d in data["destinations"]),
         tracker=GoalTracker.from_state(data["tracker"]),
@@ -68,23 +72,21 @@ def session_from_json(text: str | bytes) -> Session:
 class RedisSessionStore:
     """Versioned sessions in Redis (see the module docstring)."""
 
-    def __init__(self, url: str, ttl_s: float, goal_config: GoalConfig | None = None) -> None:
+    def __init__(self, url: str, ttl_s: float) -> None:
         self.url = url
         self.ttl_s = max(1, round(ttl_s))
-        self.goal_config = goal_config or GoalConfig()
         self.client = redis.Redis.from_url(url, socket_timeout=2.0, socket_connect_timeout=2.0)
         self._cas = self.client.register_script(_COMPARE_AND_SET)
         self.evicted = {"ttl": 0, "lru": 0}  # Redis expires sessions itself
 
-    def new_session(self, session_id: str, frame_id: str | None,
-                    destinations: list[tuple[float, float]]) -> Session:
-        return Session(session_id, frame_id, tuple(map(tuple, destinations)),
-                       GoalTracker(self.goal_config, destinations or None))
+    def locked(self, owner: str, session_id: str) -> AbstractAsyncContextManager[object]:
+        return no_lock()  # the compare-and-set keeps replicas apart
 
-    async def load(self, session_id: str) -> tuple[Session | None, int]:
+    async def load(self, owner: str, session_id: str) -> tuple[Session | None, int]:
         """The session and its version (0: none)."""
         try:
-            version, state = await self.client.hmget(_PREFIX + session_id, "version", "state")
+            version, state = await self.client.hmget(session_key(owner, session_id),
+                                                     "version", "state")
         except (RedisError, OSError) as error:
             raise StoreUnavailableError(str(error)) from error
         if version is None or state is None:
@@ -94,21 +96,25 @@ class RedisSessionStore:
     async def save(self, session: Session, expected_version: int) -> bool:
         """Write if nobody else wrote since ``expected_version``; False when someone did."""
         try:
-            written = await self._cas(keys=[_PREFIX + session.session_id],
+            written = await self._cas(keys=[session_key(session.owner, session.session_id)],
                                       args=[expected_version, expected_version + 1,
                                             session_to_json(session), self.ttl_s])
         except (RedisError, OSError) as error:
             raise StoreUnavailableError(str(error)) from error
         return bool(written)
 
-    async def delete(self, session_id: str) -> bool:
+    async def delete(self, owner: str, session_id: str) -> bool:
         try:
-            return bool(await self.client.delete(_PREFIX + session_id))
+            return bool(await self.client.delete(session_key(owner, session_id)))
         except (RedisError, OSError) as error:
             raise StoreUnavailableError(str(error)) from error
 
     async def count(self) -> int:
+        """Live sessions of every owner (a SCAN: for /metrics, not for a request path)."""
         try:
             return sum([1 async for _ in self.client.scan_iter(match=_PREFIX + "*", count=500)])
-        except (RedisError, OSError):
-            return -1
+        except (RedisError, OSError) as error:
+            raise StoreUnavailableError(str(error)) from error
+
+    async def close(self) -> None:
+        await self.client.aclose()

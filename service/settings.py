@@ -1,18 +1,24 @@
-"""Service settings: defaults, then environment variables (``SFMGNET_*``), then CLI flags."""
+"""Service settings: each default written once here; then the environment (``SFMGNET_*``),
+then arguments (``sfmgnet serve``'s flags), each checked here.
+
+``Settings()`` reads the environment (``uvicorn --factory service.app:app_from_env`` and every
+worker of ``sfmgnet serve --workers N`` do); ``Settings(model_path=..., ...)`` overrides it.
+An invalid value is a ``pydantic.ValidationError`` naming the setting and the reason.
+"""
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import AliasChoices, Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from service.allocator import MAX_MMAP_THRESHOLD_MIB
 from sfmgnet.engine import allowed_cpus
 
-
-def _env_int(name: str, default: int) -> int:
-    value = os.environ.get(name)
-    return default if value in (None, "") else int(value)
+#: Session stores besides "memory": Redis URLs.
+REDIS_SCHEMES = ("redis://", "rediss://", "unix://")
 
 
 def parse_engine_cpu(option: str) -> int | None:
@@ -39,82 +45,114 @@ def parse_engine_cpu(option: str) -> int | None:
     return cpu
 
 
-def _env_engine_cpu() -> int | None:
-    try:
-        return parse_engine_cpu(os.environ.get("SFMGNET_ENGINE_CPU", "none"))
-    except ValueError as error:
-        raise ValueError(f"SFMGNET_ENGINE_CPU: {error}") from None
+def read_api_keys_file(path: Path) -> list[str]:
+    """One key per line, ``#`` comments."""
+    keys = []
+    for line in Path(path).read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            keys.append(line)
+    return keys
 
 
-def read_api_keys(path: Path | None) -> tuple[str, ...]:
-    """Keys from ``SFMGNET_API_KEYS`` (comma-separated) and/or a file (one per line, ``#``
-    comments)."""
-    keys = [k.strip() for k in os.environ.get("SFMGNET_API_KEYS", "").split(",") if k.strip()]
-    if path is not None:
-        for line in Path(path).read_text().splitlines():
-            line = line.split("#", 1)[0].strip()
-            if line:
-                keys.append(line)
-    return tuple(keys)
-
-
-@dataclass(frozen=True)
-class Settings:
+class Settings(BaseSettings):
     """Everything the app needs to start.
 
     Attributes:
-        model_path: the exported graph (its card beside it).
+        model_path: the exported graph, its card beside it (``SFMGNET_MODEL``).
         max_agents: agents per scene (more: 422); max_body_bytes: request body (more: 413).
-        session_ttl_s: idle time after which a session is dropped; max_sessions: live
-            sessions, least recently used evicted beyond it.
-        api_keys: bearer tokens for /v1 (empty: no auth).
+        session_ttl_s: idle time after which a session is dropped [s]; max_sessions: live
+            sessions in memory, least recently used evicted beyond it.
+        api_keys: bearer tokens for /v1 (``SFMGNET_API_KEYS``, comma-separated; empty: no
+            auth); api_keys_file: more of them, one per line.
         ort_threads: ONNX Runtime intra-op threads.
         session_store: "memory" (one process) or a Redis URL shared by several processes.
+        workers: server processes (more than one needs the Redis store).
         grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address.
         engine_cpu: run the engine's worker thread on this CPU only and the event loop on the
             others, so the engine keeps a core and its cache to itself (a 20-agent snapshot
-            took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning.
-            ``sfmgnet serve --engine-cpu`` (default 'auto': the last CPU when it runs one worker
-            on two or more) wins over ``SFMGNET_ENGINE_CPU`` (default 'none'), which
-            ``uvicorn --factory service.app:app_from_env`` reads.
+            took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning. Given
+            as 'auto' (the last CPU when one worker runs on two or more), 'none' or a number;
+            with several workers only 'auto' or 'none' (then none pins: they would share it).
         malloc_mmap_threshold_mib: glibc's mmap threshold, with its trim threshold twice it,
             set when the app starts unless the environment already tunes malloc
             (service/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
-            ``SFMGNET_MALLOC_MMAP_THRESHOLD_MIB``, default 32.
     """
 
-    model_path: Path = Path("models/sfmgnet.onnx")
-    max_agents: int = 512
-    max_body_bytes: int = 4 * 1024 * 1024
-    session_ttl_s: float = 300.0
-    max_sessions: int = 10_000
-    api_keys: tuple[str, ...] = field(default=(), repr=False)
-    ort_threads: int = 1
+    model_config = SettingsConfigDict(env_prefix="SFMGNET_", frozen=True, extra="ignore")
+
+    model_path: Path = Field(Path("models/sfmgnet.onnx"),
+                             validation_alias=AliasChoices("model_path", "SFMGNET_MODEL"))
+    max_agents: int = Field(512, ge=1)
+    max_body_bytes: int = Field(4 * 1024 * 1024, ge=1024)
+    session_ttl_s: float = Field(300.0, ge=0)
+    max_sessions: int = Field(10_000, ge=1)
+    api_keys: Annotated[tuple[str, ...], NoDecode] = Field((), repr=False)
+    api_keys_file: Path | None = None
+    ort_threads: int = Field(1, ge=1)
     session_store: str = "memory"
-    grpc_port: int | None = None
+    workers: int = Field(1, ge=1)
+    grpc_port: int | None = Field(None, ge=1, le=65535)
     grpc_host: str = "127.0.0.1"
     engine_cpu: int | None = None
-    malloc_mmap_threshold_mib: int = 32
+    malloc_mmap_threshold_mib: int = Field(32, ge=0, le=MAX_MMAP_THRESHOLD_MIB)
 
-    def __post_init__(self) -> None:
-        if not 0 <= self.malloc_mmap_threshold_mib <= MAX_MMAP_THRESHOLD_MIB:
-            raise ValueError(f"malloc_mmap_threshold_mib (SFMGNET_MALLOC_MMAP_THRESHOLD_MIB) "
-                             f"{self.malloc_mmap_threshold_mib}: 0 (glibc's defaults) or 1.."
-                             f"{MAX_MMAP_THRESHOLD_MIB}")
-
+    @field_validator("api_keys", mode="before")
     @classmethod
-    def from_env(cls, **overrides: object) -> Settings:
-        values: dict[str, object] = {
-            "model_path": Path(os.environ.get("SFMGNET_MODEL", "models/sfmgnet.onnx")),
-            "max_agents": _env_int("SFMGNET_MAX_AGENTS", 512),
-            "max_body_bytes": _env_int("SFMGNET_MAX_BODY_BYTES", 4 * 1024 * 1024),
-            "session_ttl_s": float(_env_int("SFMGNET_SESSION_TTL_S", 300)),
-            "max_sessions": _env_int("SFMGNET_MAX_SESSIONS", 10_000),
-            "api_keys": read_api_keys(None),
-            "ort_threads": _env_int("SFMGNET_ORT_THREADS", 1),
-            "session_store": os.environ.get("SFMGNET_SESSION_STORE", "memory"),
-            "engine_cpu": _env_engine_cpu(),
-            "malloc_mmap_threshold_mib": _env_int("SFMGNET_MALLOC_MMAP_THRESHOLD_MIB", 32),
-        }
-        values.update({k: v for k, v in overrides.items() if v is not None})
-        return cls(**values)  # type: ignore[arg-type]
+    def _comma_separated(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            return tuple(k.strip() for k in value.split(",") if k.strip())
+        return value
+
+    @field_validator("session_store")
+    @classmethod
+    def _known_store(cls, value: str) -> str:
+        if value != "memory" and not value.startswith(REDIS_SCHEMES):
+            raise ValueError(f"{value!r}; 'memory' or a Redis URL (redis://127.0.0.1:6379/0)")
+        return value
+
+    @model_validator(mode="before")
+    @classmethod
+    def _engine_cpu_for_the_workers(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or not isinstance(data.get("engine_cpu"), str):
+            return data
+        option = data["engine_cpu"]
+        if int(data.get("workers", 1) or 1) > 1:
+            if option.strip().lower() not in ("auto", "none", ""):
+                raise ValueError("engine_cpu: several workers would share the one CPU; leave "
+                                 "it 'auto' (no pinning with several workers)")
+            return {**data, "engine_cpu": None}
+        try:
+            return {**data, "engine_cpu": parse_engine_cpu(option)}
+        except ValueError as error:
+            raise ValueError(f"engine_cpu: {error}") from None
+
+    @model_validator(mode="after")
+    def _servable(self) -> Settings:
+        if self.workers > 1 and self.session_store == "memory":
+            raise ValueError("workers: the in-memory session store lives in one process, so "
+                             "several workers would each see different sessions; use a Redis "
+                             "session_store (redis://HOST:PORT/DB)")
+        if self.workers > 1 and self.grpc_port is not None:
+            raise ValueError("grpc_port: gRPC is served by one process (run one replica per "
+                             "port on the shared Redis store instead of several workers)")
+        if self.api_keys_file is not None:
+            try:
+                keys = read_api_keys_file(self.api_keys_file)
+            except OSError as error:
+                raise ValueError(f"api_keys_file: {error}") from None
+            object.__setattr__(self, "api_keys", (*self.api_keys, *keys))
+            object.__setattr__(self, "api_keys_file", None)
+        return self
+
+    def environment(self) -> dict[str, str]:
+        """These settings as the ``SFMGNET_*`` variables that rebuild them in a worker
+        process (``uvicorn --factory``)."""
+        values = {"SFMGNET_MODEL": str(self.model_path),
+                  "SFMGNET_API_KEYS": ",".join(self.api_keys)}
+        for name in ("max_agents", "max_body_bytes", "session_ttl_s", "max_sessions",
+                     "ort_threads", "session_store", "malloc_mmap_threshold_mib"):
+            values[f"SFMGNET_{name.upper()}"] = str(getattr(self, name))
+        values["SFMGNET_ENGINE_CPU"] = "none" if self.engine_cpu is None else str(
+            self.engine_cpu)
+        return values

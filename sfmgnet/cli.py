@@ -4,9 +4,7 @@ works in a serving install without torch."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -494,14 +492,22 @@ def cmd_export(args: argparse.Namespace) -> None:
                            f"{args.tolerance:.0e}")
 
 
-def uvicorn_options(host: str, port: int) -> dict[str, Any]:
-    """How ``sfmgnet serve`` runs uvicorn (also what the service benchmark starts).
+#: The ``serve`` flag of each setting it sets (service/settings.py).
+SERVE_FLAGS = {"model_path": "--model", "api_keys_file": "--api-keys-file",
+               "workers": "--workers", "grpc_port": "--grpc-port",
+               "session_store": "--session-store", "engine_cpu": "--engine-cpu",
+               "grpc_host": "--host"}
 
-    Idle keep-alive connections are kept 75 s (nginx's default), longer than clients' pools
-    keep them (httpx: 5 s): with uvicorn's 5 s the two timers race, and a client reusing a
-    connection the server is closing gets a ReadError (kserve/kserve#5446)."""
-    return {"host": host, "port": port, "log_level": "info", "timeout_graceful_shutdown": 10,
-            "timeout_keep_alive": 75}
+
+def settings_error(error: Any) -> CommandError:
+    """A pydantic ValidationError of the service settings, in terms of ``serve``'s flags."""
+    lines = []
+    for item in error.errors():
+        message = str(item.get("msg", "invalid")).removeprefix("Value error, ")
+        field = str(item["loc"][0]) if item.get("loc") else message.split(":", 1)[0]
+        flag = SERVE_FLAGS.get(field, field)
+        lines.append(f"{flag}: {message.removeprefix(field + ': ')}")
+    return CommandError("; ".join(lines))
 
 
 def engine_cpu_of(option: str) -> int | None:
@@ -520,53 +526,21 @@ def engine_cpu_of(option: str) -> int | None:
 
 def cmd_serve(args: argparse.Namespace) -> None:
     """Serve the exported model over HTTP (the only place the library starts the service)."""
-    import uvicorn
+    from pydantic import ValidationError
 
-    from service.app import create_app
-    from service.settings import Settings, read_api_keys
+    from service.server import run
+    from service.settings import Settings
 
     if not args.model.is_file():
         raise CommandError(f"--model: no such file: {args.model} (run `sfmgnet export`)")
-    if args.workers < 1:
-        raise CommandError(f"--workers: {args.workers}; at least 1")
-    if args.workers > 1 and args.session_store == "memory":
-        raise CommandError("--workers: the in-memory session store lives in one process, so "
-                           "several workers would each see different sessions; use "
-                           "--session-store redis://HOST:PORT/DB")
-    if args.session_store != "memory" and not args.session_store.startswith(
-            ("redis://", "rediss://", "unix://")):
-        raise CommandError(f"--session-store: {args.session_store!r}; 'memory' or a Redis URL "
-                           "(redis://127.0.0.1:6379/0)")
-    try:
-        keys = read_api_keys(args.api_keys_file)
-    except OSError as error:
-        raise CommandError(f"--api-keys-file: {error}") from error
-    if keys:
-        logger.info("bearer auth on for /v1 (%d key%s)", len(keys), "s" * (len(keys) > 1))
-    common = uvicorn_options(args.host, args.port)
-    if args.workers > 1 and args.grpc_port is not None:
-        raise CommandError("--grpc-port: gRPC is served by one process (run one replica per "
-                           "port on the shared Redis store instead of --workers)")
-    if args.workers > 1 and args.engine_cpu.strip().lower() not in ("auto", "none"):
-        raise CommandError("--engine-cpu: several workers would share the one CPU; leave it "
-                           "'auto' (no pinning with --workers)")
-    if args.workers > 1:
-        # Each worker builds its app from the environment; none pins (they would share a CPU).
-        os.environ.update({"SFMGNET_MODEL": str(args.model),
-                           "SFMGNET_SESSION_STORE": args.session_store,
-                           "SFMGNET_API_KEYS": ",".join(keys),
-                           "SFMGNET_ENGINE_CPU": "none"})
-        uvicorn.run("service.app:app_from_env", factory=True, workers=args.workers, **common)
-        return
-    engine_cpu = engine_cpu_of(args.engine_cpu)  # the flag wins over SFMGNET_ENGINE_CPU
-    try:
-        settings = Settings.from_env(model_path=args.model, api_keys=keys,
-                                     session_store=args.session_store, grpc_port=args.grpc_port,
-                                     grpc_host=args.host)
-    except ValueError as error:
-        raise CommandError(str(error)) from None
-    settings = dataclasses.replace(settings, engine_cpu=engine_cpu)
-    uvicorn.run(create_app(settings), **common)
+    try:  # the flags win over SFMGNET_* (the settings check them all)
+        settings = Settings(model_path=args.model, api_keys_file=args.api_keys_file,
+                            workers=args.workers, session_store=args.session_store,
+                            grpc_port=args.grpc_port, grpc_host=args.host,
+                            engine_cpu=args.engine_cpu)
+    except ValidationError as error:
+        raise settings_error(error) from None
+    run(settings, args.host, args.port)
 
 
 def cmd_openapi(args: argparse.Namespace) -> None:

@@ -171,7 +171,7 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
     tracker takes it; if the tracker then refuses it, nothing of it stays."""
     from sfmgnet.goals.tracker import GoalTracker
 
-    assert client.app.state.engine.card["goal_source"] != "imm"
+    assert client.app.state.service.engine.card["goal_source"] != "imm"
     client.post("/v1/sessions/t/snapshots", json=snapshot_body)
     client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body))
     before = client.get("/v1/sessions/t").json()
@@ -312,3 +312,29 @@ def test_openapi_yaml_is_the_apps_schema(client):
         committed = yaml.safe_load(handle)
     assert committed == client.get("/openapi.json").json(), (
         "openapi.yaml is stale: run `sfmgnet openapi`")
+
+
+def test_an_undeclared_method_is_405_and_broken_json_names_the_body(client, snapshot_body):
+    put = client.put("/v1/sessions/m/snapshots", json=snapshot_body)
+    assert put.status_code == 405, put.text
+    assert put.headers["content-type"] == "application/problem+json"
+    broken = client.post("/v1/predict", content=b'{"agents": [',
+                         headers={"content-type": "application/json"})
+    assert broken.status_code == 422
+    assert broken.json()["errors"][0]["field"] == "body"
+    assert "not valid JSON" in broken.json()["errors"][0]["reason"]
+    text = client.post("/v1/predict", content=b"agents", headers={"content-type": "text/plain"})
+    assert text.status_code == 415
+
+
+def test_every_error_a_route_gives_is_documented_as_a_problem(client):
+    schema = client.get("/openapi.json").json()
+    assert "HTTPValidationError" not in schema["components"]["schemas"]
+    problem = schema["components"]["schemas"]["ProblemDetails"]
+    assert set(problem["required"]) == {"type", "title", "status", "detail", "instance"}
+    snapshot = schema["paths"]["/v1/sessions/{session_id}/snapshots"]["post"]["responses"]
+    assert {"401", "409", "413", "415", "422", "503"} <= set(snapshot)
+    for status, response in snapshot.items():
+        if status != "200":
+            assert list(response["content"]) == ["application/problem+json"]
+    assert "404" in schema["paths"]["/v1/sessions/{session_id}"]["get"]["responses"]

@@ -113,7 +113,7 @@ def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
                           ("SFMGNET_SESSION_STORE", "memory"), ("SFMGNET_API_KEYS", "")):
         monkeypatch.setenv(name, os.environ.get(name, default))
     monkeypatch.setenv("SFMGNET_ENGINE_CPU", str(min(ALLOWED)))
-    assert Settings.from_env().engine_cpu == min(ALLOWED)
+    assert Settings().engine_cpu == min(ALLOWED)
     assert main(["serve", "--engine-cpu", "none"]) == 0
     assert started[-1][0].state.settings.engine_cpu is None
     assert main(["serve"]) == 0  # auto
@@ -122,5 +122,5 @@ def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
     assert started[-1][0] == "service.app:app_from_env"
     assert os.environ["SFMGNET_ENGINE_CPU"] == "none"  # what every worker reads
     monkeypatch.setenv("SFMGNET_ENGINE_CPU", "fast")
-    with pytest.raises(ValueError, match="SFMGNET_ENGINE_CPU: 'fast'; 'auto', 'none' or a CPU"):
-        Settings.from_env()
+    with pytest.raises(ValueError, match="engine_cpu: 'fast'; 'auto', 'none' or a CPU"):
+        Settings()

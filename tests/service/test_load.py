@@ -13,6 +13,8 @@ from __future__ import annotations
 import asyncio
 import json
 
+import pytest
+
 from clients.load import load
 from tests.service.conftest import RunningServer, free_port, start_server
 from tests.service.test_redis_store import require_redis, start_redis
@@ -44,10 +46,12 @@ def run_and_check(running: RunningServer, tag: str) -> None:
     assert "unhandled error" not in running.output()
 
 
+@pytest.mark.slow
 def test_load_in_memory_one_process_with_the_default_graph():
     run_and_check(start_server(env=TTL_ENV), "memory")
 
 
+@pytest.mark.slow
 def test_load_on_redis_with_two_workers():
     # The fast graph: two workers and Redis on two cores leave the every-0.1 s graph at the
     # edge of 200/s here (198.9/s measured), and this test is about the store and the workers.

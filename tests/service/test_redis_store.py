@@ -162,7 +162,9 @@ def test_several_workers_need_the_shared_store(redis_url, capsys, snapshot_body)
     from sfmgnet.cli import main
 
     assert main(["serve", "--workers", "2"]) == 1
-    assert "use --session-store redis://" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--workers: the in-memory session store lives in one process" in err
+    assert "Redis session_store (redis://" in err
     running = start_server("--workers", "2", "--session-store", redis_url)
     process, url = running.process, running.url
     try:

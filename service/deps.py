@@ -1,0 +1,26 @@
+"""What the routes are given (FastAPI dependencies): the data plane and the caller."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from service.auth import ApiKeys
+from service.prediction_service import PredictionService
+
+
+def prediction_service(request: Request) -> PredictionService:
+    return request.app.state.service
+
+
+def caller(request: Request) -> str:
+    """The caller's owner identity (service/auth.py); 401 without a valid key."""
+    keys: ApiKeys = request.app.state.api_keys
+    return keys.owner(request.headers.get("authorization"))
+
+
+Service = Annotated[PredictionService, Depends(prediction_service)]
+Owner = Annotated[str, Depends(caller)]
+#: For routes that check the key but keep nothing per owner.
+AUTHORIZED = [Depends(caller)]

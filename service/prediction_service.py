@@ -1,0 +1,411 @@
+"""The service's data plane, transport-neutral: what REST (service/routes/) and gRPC
+(service/grpc_server.py) both call.
+
+:class:`PredictionService` owns the engine, the batcher that shares engine calls between
+requests, the session store and the goal settings. Its calls take validated request models
+(service/schemas.py) and the caller's identity (``owner``), and return response bodies in the
+REST shape; a refusal is a :class:`~service.problems.Problem` (status, kind, fields, message),
+never an HTTP or gRPC response. The arranging of data is :mod:`service.inference`; the
+prediction is :mod:`sfmgnet.engine`: nothing here computes physics.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import logging
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from starlette.concurrency import run_in_threadpool
+
+from service import inference
+from service.batcher import EngineBatcher
+from service.inference import SceneRequest, Track
+from service.problems import Problem, invalid, too_many_agents
+from service.schemas import (
+    MAX_SPEED_MPS,
+    BatchRequest,
+    ModelInfo,
+    PredictRequest,
+    SceneFields,
+    SessionState,
+    SnapshotRequest,
+    TrackState,
+)
+from service.session_store import (
+    Session,
+    SessionBusyError,
+    SessionStore,
+    StoreUnavailableError,
+    apply_snapshot,
+    new_session,
+)
+from sfmgnet.config import GoalConfig
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+from sfmgnet.engine import Engine, ScenePrediction
+from sfmgnet.evaluate.metrics import displacement_errors
+
+logger = logging.getLogger("service")
+#: (engine seconds, scenes, requests) of every engine call, for the metrics.
+EngineCallHook = Callable[[float, int, int], None]
+History = list[tuple[float, float, float]]  # [t [s], x [m], y [m]] rows
+#: The target mask of one agent scored alone.
+ONE_TARGET = np.ones((1, 1), dtype=bool)
+
+
+def tracks_from(ids: Sequence[str], histories: Sequence[History]) -> list[Track]:
+    """Tracks of ``histories``, all converted in one array: each track's times and positions
+    are contiguous views of it."""
+    lengths = [len(history) for history in histories]
+    rows = np.array(list(itertools.chain.from_iterable(histories)),
+                    dtype=np.float64).reshape(-1, 3)
+    times, points = rows[:, 0].copy(), rows[:, 1:].copy()
+    ends = itertools.accumulate(lengths)
+    return [Track(agent_id, times[end - n:end], points[end - n:end])
+            for agent_id, n, end in zip(ids, lengths, ends, strict=True)]
+
+
+def session_state(session: Session) -> SessionState:
+    """What ``GET /v1/sessions/{id}`` reports of a session."""
+    ids = list(session.histories)
+    estimate = session.tracker.estimate(ids) if ids else None
+    tracks = []
+    for row, agent_id in enumerate(ids):
+        history = session.histories[agent_id]
+        assert estimate is not None
+        tracks.append(TrackState(
+            id=agent_id, observations=len(history), last_seen=history[-1][0],
+            goal=inference.goal_out(estimate, row),
+            hypotheses=[tuple(h) for h in estimate.hypotheses[row].tolist()],
+            probabilities=estimate.mode_probabilities[row].tolist()))
+    return SessionState(session_id=session.session_id, frame_id=session.frame_id,
+                        last_timestamp=session.last_timestamp, snapshots=session.snapshots,
+                        tracks=tracks)
+
+
+def refusal(session: Session, body: SnapshotRequest) -> tuple[list[str], np.ndarray]:
+    """Check ``body`` against the session's state, changing nothing: its agent ids and
+    positions, or a Problem (409 for a snapshot that does not follow the session, 422 for a
+    jump faster than ``MAX_SPEED_MPS``)."""
+    if body.frame_id != session.frame_id:
+        raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this session is "
+                      f"in frame {session.frame_id!r}",
+                      [{"field": "frame_id", "reason": "differs from the session's"}])
+    if session.last_timestamp is not None and not body.timestamp > session.last_timestamp:
+        raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not after the "
+                      f"session's last {session.last_timestamp}",
+                      [{"field": "timestamp", "reason": "not after the last"}])
+    if body.destinations and tuple(map(tuple, body.destinations)) != session.destinations:
+        raise Problem(409, "Destinations changed", "a session's destinations are fixed by its "
+                      "first snapshot; start a new session",
+                      [{"field": "destinations", "reason": "differ from the session's"}])
+    ids = [a.id for a in body.agents]
+    positions = np.array([a.position for a in body.agents], dtype=np.float64)
+    for i, agent_id in enumerate(ids):
+        if agent_id in session.histories:
+            t0, x0, y0 = session.histories[agent_id][-1]
+            speed = float(np.hypot(positions[i, 0] - x0, positions[i, 1] - y0)) / (
+                body.timestamp - t0)
+            if speed > MAX_SPEED_MPS:
+                raise invalid(f"agents[{i}].position", f"{speed:.3g} m/s since agent "
+                              f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
+    return ids, positions
+
+
+def session_not_found(session_id: str) -> Problem:
+    return Problem(404, "Session not found", f"no session {session_id!r} (it may have "
+                   "expired)")
+
+
+class PredictionService:
+    """The data plane (see the module docstring).
+
+    Args:
+        store: the session store; max_agents: agents per scene (more: 422).
+        engine: the loaded engine, or None until :meth:`start` loads ``model_path``.
+        on_engine_call: told of every engine call (metrics).
+    """
+
+    def __init__(self, store: SessionStore, max_agents: int, engine: Engine | None = None,
+                 goal_config: GoalConfig | None = None,
+                 on_engine_call: EngineCallHook | None = None) -> None:
+        self.store, self.max_agents = store, max_agents
+        self.goal_config = goal_config or GoalConfig()
+        self.loaded: Engine | None = engine
+        self.on_engine_call = on_engine_call
+        #: The engine worker's CPU set, when pinned (``service.app``'s lifespan sets it).
+        self.engine_cpus: frozenset[int] | None = None
+        self._batcher: EngineBatcher | None = None
+
+    # ------------------------------------------------------------------ life cycle
+    async def load(self, model_path: Any, ort_threads: int) -> None:
+        """Load and warm up the engine off the event loop, unless one was given."""
+        if self.loaded is None:
+            self.loaded = await run_in_threadpool(Engine, model_path, ort_threads)
+
+    async def close(self) -> None:
+        """Stop the batcher's worker thread (the engine stays loaded)."""
+        if self._batcher is not None:
+            await run_in_threadpool(self._batcher.close)
+            self._batcher = None
+
+    @property
+    def engine(self) -> Engine:
+        """The loaded engine; 503 while it loads."""
+        if self.loaded is None:
+            raise Problem(503, "Not ready", "the model is still loading")
+        return self.loaded
+
+    @property
+    def ready(self) -> bool:
+        return self.loaded is not None and self.loaded.ready
+
+    def model_info(self) -> ModelInfo:
+        engine = self.engine
+        return ModelInfo(name="sfmgnet", version=str(engine.card.get("version", "")),
+                         sha256=engine.sha256)
+
+    def model_card(self) -> dict[str, Any]:
+        return self.engine.describe()
+
+    # ------------------------------------------------------------------ sessions
+    async def snapshot(self, owner: str, session_id: str, body: SnapshotRequest
+                       ) -> dict[str, Any]:
+        """Apply one snapshot to the caller's session (created by its first) and predict
+        its agents; a refused snapshot changes nothing stored."""
+        engine = self.engine
+        self.check_agent_count(len(body.agents), "agents")
+
+        def create() -> Session:
+            return new_session(owner, session_id, body.frame_id,
+                               [tuple(d) for d in body.destinations], self.goal_config)
+
+        async def apply(session: Session) -> dict[str, Any]:
+            return await self.observe_and_predict(session, body, engine)
+
+        try:
+            return await apply_snapshot(self.store, owner, session_id, create, apply)
+        except SessionBusyError as error:
+            raise Problem(503, "Session busy", f"{error}; retry",
+                          headers={"Retry-After": "1"}) from error
+        except StoreUnavailableError as error:
+            raise store_unavailable() from error
+
+    async def session_state(self, owner: str, session_id: str) -> SessionState:
+        session, _ = await self._store_call(self.store.load(owner, session_id))
+        if session is None:
+            raise session_not_found(session_id)
+        return session_state(session)
+
+    async def delete(self, owner: str, session_id: str) -> None:
+        if not await self._store_call(self.store.delete(owner, session_id)):
+            raise session_not_found(session_id)
+
+    async def session_count(self) -> int:
+        return await self._store_call(self.store.count())
+
+    async def observe_and_predict(self, session: Session, body: SnapshotRequest,
+                                  engine: Engine) -> dict[str, Any]:
+        """Apply ``body`` to ``session`` and predict its agents; a refused snapshot changes
+        nothing (its queued prediction, if any, is dropped).
+
+        The scene is built from the histories as they will be after this snapshot, so unless
+        the graph reads IMM goals the engine starts before the tracker takes the snapshot and
+        both run at once (the tracker's update and estimate are about a millisecond of a
+        20-agent snapshot)."""
+        ids, positions = refusal(session, body)
+        histories = session.histories_with(body.timestamp, ids, positions)
+        tracks = tracks_from(ids, histories)
+        obstacles = body.obstacles if body.obstacles is not None else session.obstacles
+        scene_body = body.model_copy(update={"obstacles": obstacles})
+        mask = inference.module_mask(body.modules)
+
+        def queued(estimate: Any) -> asyncio.Future[list[ScenePrediction]]:
+            scene = self.scenes_of([self.scene_request(tracks, body.timestamp, scene_body,
+                                                       estimate)], engine)[0]
+            return self.engine_call(engine, [] if scene is None else [scene], mask)
+
+        pending = None if self.reads_imm_goals(engine) else queued(None)
+        try:
+            try:
+                session.observe(body.timestamp, ids, positions, histories)
+            except ValueError as error:
+                raise invalid("agents", str(error)) from error
+            if body.obstacles is not None:
+                session.obstacles = body.obstacles
+            estimate = session.tracker.estimate(ids)
+            if pending is None:
+                pending = queued(estimate)
+            predictions = await pending
+        finally:
+            if pending is not None:  # a refusal or an error: drop what nobody will read
+                pending.cancel()  # (nothing once it is done)
+        return inference.prediction_body(
+            body.timestamp,
+            inference.agents_out(tracks, predictions[0] if predictions else None,
+                                 body.horizon_steps, estimate),
+            self.model_info(), session_id=session.session_id, frame_id=body.frame_id)
+
+    # ------------------------------------------------------------------ stateless
+    async def predict(self, body: PredictRequest) -> dict[str, Any]:
+        """One scene whose agents bring their own histories."""
+        engine = self.engine
+        [(tracks, now)] = self.tracks_of([body], lambda _: "agents")
+        estimates, predictions = await self.stateless_predictions(
+            [body], [(tracks, now)], lambda _: "agents", engine)
+        return inference.prediction_body(
+            now, inference.agents_out(tracks, predictions.get(0), body.horizon_steps,
+                                      estimates[0]),
+            self.model_info(), frame_id=body.frame_id)
+
+    async def batch(self, body: BatchRequest) -> dict[str, Any]:
+        """Many scenes in one batched engine call; with futures, each agent's ADE/FDE and
+        their means."""
+        engine = self.engine
+        parsed = self.tracks_of(body.scenes, lambda s: f"scenes[{s}].agents")
+        for s, (scene_body, (tracks, _)) in enumerate(zip(body.scenes, parsed, strict=True)):
+            ids = {t.id for t in tracks}
+            for agent_id, future in (scene_body.future or {}).items():
+                if agent_id not in ids:
+                    raise invalid(f"scenes[{s}].future", f"unknown agent id {agent_id!r}")
+                if len(future) != scene_body.horizon_steps:
+                    raise invalid(f"scenes[{s}].future.{agent_id}",
+                                  f"{len(future)} positions, expected horizon_steps = "
+                                  f"{scene_body.horizon_steps}")
+        estimates, predictions = await self.stateless_predictions(
+            body.scenes, parsed, lambda s: f"scenes[{s}].agents", engine)
+        model = self.model_info()
+        results, errors_ade, errors_fde = [], [], []
+        for i, (scene_body, (tracks, now), estimate) in enumerate(
+                zip(body.scenes, parsed, estimates, strict=True)):
+            agents = inference.agents_out(tracks, predictions.get(i),
+                                          scene_body.horizon_steps, estimate)
+            for agent in agents:
+                future = (scene_body.future or {}).get(agent["id"])
+                if future is None or agent["trajectory"] is None:
+                    continue
+                ade, fde = displacement_errors(agent["trajectory"][None, None],
+                                               np.asarray(future)[None, None], ONE_TARGET)
+                agent["ade_m"], agent["fde_m"] = float(ade[0]), float(fde[0])
+                errors_ade.append(agent["ade_m"])
+                errors_fde.append(agent["fde_m"])
+            results.append(inference.prediction_body(now, agents, model,
+                                                     frame_id=scene_body.frame_id))
+        metrics = {"ade": float(np.mean(errors_ade)) if errors_ade else None,
+                   "fde": float(np.mean(errors_fde)) if errors_fde else None,
+                   "agents": len(errors_ade)}
+        return {"results": results, "metrics": metrics}
+
+    def tracks_of(self, bodies: Sequence[PredictRequest], field_of: Callable[[int], str]
+                  ) -> list[tuple[list[Track], float]]:
+        """Each scene's tracks and its time (``timestamp``, default its latest history
+        time), every history converted in one call; ``field_of(i)`` names scene i's agents."""
+        for s, body in enumerate(bodies):
+            self.check_agent_count(len(body.agents), field_of(s))
+        every = tracks_from([a.id for body in bodies for a in body.agents],
+                            [a.history for body in bodies for a in body.agents])
+        parsed, start = [], 0
+        for body in bodies:
+            tracks = every[start:start + len(body.agents)]
+            start += len(body.agents)
+            now = body.timestamp if body.timestamp is not None else max(
+                float(t.times_s[-1]) for t in tracks)
+            parsed.append((tracks, now))
+        return parsed
+
+    def estimates_of(self, bodies: Sequence[PredictRequest], tracks: list[list[Track]],
+                     field_of: Callable[[int], str]) -> list[Any]:
+        """The goal estimates of the scenes' histories (one tracker for all, see
+        :func:`service.inference.goal_estimates`); ``field_of(i)`` names scene i's agents."""
+        try:
+            return inference.goal_estimates(
+                [(t, b.destinations) for t, b in zip(tracks, bodies, strict=True)],
+                self.goal_config)
+        except inference.SceneHistoryError as error:
+            raise invalid(field_of(error.index), str(error)) from error
+
+    async def stateless_predictions(self, bodies: Sequence[PredictRequest],
+                                    parsed: list[tuple[list[Track], float]],
+                                    field_of: Callable[[int], str], engine: Engine
+                                    ) -> tuple[list[Any], dict[int, ScenePrediction]]:
+        """The goal estimates of stateless scenes, and the engine's prediction of each scene
+        with a ready track (by scene index): one engine call per module mask, running while
+        the tracker goes through the histories unless the graph reads IMM goals."""
+        histories = [tracks for tracks, _ in parsed]
+        reads_imm = self.reads_imm_goals(engine)
+        estimates = (self.estimates_of(bodies, histories, field_of) if reads_imm
+                     else [None] * len(bodies))
+        built = self.scenes_of([self.scene_request(tracks, now, body, estimate) for
+                                body, (tracks, now), estimate in
+                                zip(bodies, parsed, estimates, strict=True)], engine)
+        masks = [inference.module_mask(body.modules) for body in bodies]
+        pending: list[tuple[list[int], asyncio.Future[list[ScenePrediction]]]] = []
+        predictions: dict[int, ScenePrediction] = {}
+        try:
+            for mask in set(masks):
+                picked = [i for i, scene in enumerate(built)
+                          if scene is not None and masks[i] == mask]
+                pending.append((picked, self.engine_call(engine, [built[i] for i in picked],
+                                                         mask)))
+            if not reads_imm:
+                estimates = self.estimates_of(bodies, histories, field_of)
+            for picked, future in pending:
+                predictions.update(zip(picked, await future, strict=True))
+        finally:
+            for _, future in pending:  # a refusal or an error: drop what nobody will read
+                future.cancel()
+        return estimates, predictions
+
+    # ------------------------------------------------------------------ engine plumbing
+    def check_agent_count(self, count: int, field: str) -> None:
+        if count > self.max_agents:
+            raise too_many_agents(field, count, self.max_agents)
+
+    def engine_call(self, engine: Engine, scenes: list[Any], mask: tuple[float, ...]
+                    ) -> asyncio.Future[list[ScenePrediction]]:
+        """The future of the engine's predictions of ``scenes``, queued now on the batcher:
+        off the event loop, sharing one call with whatever other requests are waiting
+        (service/batcher.py), while the caller goes on with other work."""
+        if self._batcher is None or self._batcher.engine is not engine:
+            self._batcher = EngineBatcher(engine, on_call=self.on_engine_call,
+                                          cpus=self.engine_cpus)
+        return self._batcher.submit(scenes, mask)
+
+    @staticmethod
+    def goal_source(engine: Engine) -> str:
+        return str(engine.card.get("goal_source", DEFAULT_GOAL_SOURCE))
+
+    def reads_imm_goals(self, engine: Engine) -> bool:
+        """Whether the graph's goal points come from the IMM tracker. If not (the shipped
+        graphs take the observed heading), its scenes need only the histories and the engine
+        runs while the tracker works."""
+        return self.goal_source(engine) == "imm"
+
+    @staticmethod
+    def scene_request(tracks: list[Track], now: float, body: SceneFields, estimate: Any
+                      ) -> SceneRequest | None:
+        """The ready tracks of ``tracks`` as a scene to build, or None if none is ready."""
+        rows = [i for i, t in enumerate(tracks) if t.ready]
+        if not rows:
+            return None
+        sub = None if estimate is None else estimate.take(rows)
+        return SceneRequest([tracks[i] for i in rows], now, body.groups, body.obstacles, sub)
+
+    def scenes_of(self, requests: list[SceneRequest | None], engine: Engine) -> list[Any]:
+        """The engine scenes of ``requests`` (None stays None), built in one call."""
+        built = iter(inference.build_scenes([r for r in requests if r is not None],
+                                            self.goal_source(engine), engine.window_steps))
+        return [None if r is None else next(built) for r in requests]
+
+    async def _store_call(self, awaitable: Any) -> Any:
+        try:
+            return await awaitable
+        except StoreUnavailableError as error:
+            raise store_unavailable() from error
+
+
+def store_unavailable() -> Problem:
+    return Problem(503, "Session store unavailable", "the shared session store did not "
+                   "answer; nothing was changed, retry later", headers={"Retry-After": "1"})

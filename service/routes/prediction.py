@@ -1,0 +1,31 @@
+"""Stateless prediction: one scene whose agents bring their histories, or a batch of them."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Response
+
+from service.deps import AUTHORIZED, Service
+from service.problems import problem_responses
+from service.routes.encoding import json_body
+from service.routes.examples import example
+from service.schemas import BatchRequest, BatchResponse, PredictionResponse, PredictRequest
+
+router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED)
+
+
+@router.post("/predict", response_model=PredictionResponse,
+             summary="Stateless: each agent brings its own history",
+             responses=problem_responses(401, 413, 415, 422, 503))
+async def predict(service: Service, body: Annotated[PredictRequest, Body(openapi_examples={
+        "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
+                "value": example("eth_predict.json")}})]) -> Response:
+    return json_body(await service.predict(body))
+
+
+@router.post("/batch", response_model=BatchResponse,
+             summary="Score many scenes in one batched engine call",
+             responses=problem_responses(401, 413, 415, 422, 503))
+async def batch(service: Service, body: BatchRequest) -> Response:
+    return json_body(await service.batch(body))

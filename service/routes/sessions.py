@@ -1,0 +1,44 @@
+"""Sessions: snapshots in, predicted horizons out; a session's state; forgetting it."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Response
+from fastapi import Path as PathParam
+
+from service.deps import Owner, Service
+from service.problems import problem_responses
+from service.routes.encoding import json_body
+from service.routes.examples import example
+from service.schemas import PredictionResponse, SessionState, SnapshotRequest
+
+SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
+SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
+                                     description="1-64 of A-Z a-z 0-9 . _ ~ -")]
+
+router = APIRouter(prefix="/v1/sessions", tags=["sessions"])
+
+
+@router.post("/{session_id}/snapshots", response_model=PredictionResponse,
+             summary="Send one scene snapshot; get every agent's predicted horizon",
+             responses=problem_responses(401, 409, 413, 415, 422, 503))
+async def post_snapshot(session_id: SessionId, service: Service, owner: Owner,
+                        body: Annotated[SnapshotRequest, Body(openapi_examples={
+                            "eth": {"summary": "a real ETH scene (frame 4769)",
+                                    "value": example("eth_snapshot.json")}})]) -> Response:
+    return json_body(await service.snapshot(owner, session_id, body))
+
+
+@router.get("/{session_id}", response_model=SessionState,
+            summary="Tracks, last timestamp and goal hypotheses",
+            responses=problem_responses(401, 404, 422, 503))
+async def get_session(session_id: SessionId, service: Service, owner: Owner) -> SessionState:
+    return await service.session_state(owner, session_id)
+
+
+@router.delete("/{session_id}", status_code=204, summary="Forget a session",
+               responses=problem_responses(401, 404, 422, 503))
+async def delete_session(session_id: SessionId, service: Service, owner: Owner) -> Response:
+    await service.delete(owner, session_id)
+    return Response(status_code=204)

@@ -1,0 +1,204 @@
+"""Sessions and where they are kept: one async interface, in memory or in Redis.
+
+A session is one client scene: each track's recent history and the IMM goal tracker, created
+by the session's first snapshot and owned by the API key that sent it (``owner``, a digest of
+the key; "" with auth off). Another key never sees it: the store's key is (owner, session id).
+
+Every store gives the same four calls, so nothing above it branches on which store it is:
+
+- ``load`` → (session or None, version), version 0 for none;
+- ``save(session, version)`` → False if someone else saved since ``version`` was loaded
+  (compare-and-set), True once written;
+- ``delete`` → whether there was one; ``count`` → live sessions.
+
+:func:`apply_snapshot` is the one retry loop on a lost compare-and-set. In memory a
+per-session lock (``locked``) serialises the snapshots of one session, so the set never loses;
+in Redis several processes share sessions and the loser reloads and applies its snapshot to
+the newer state (service/redis_store.py).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+import weakref
+from collections import OrderedDict
+from collections.abc import Awaitable, Callable
+from contextlib import AbstractAsyncContextManager, nullcontext
+from dataclasses import dataclass, field
+from typing import Protocol, TypeVar
+
+import numpy as np
+
+from sfmgnet.config import GoalConfig
+from sfmgnet.goals.tracker import GoalTracker
+
+#: Observations kept per track: enough for the default model's 2.8 s window (29 positions at
+#: 0.1 s) at any rate down to 0.1 s between snapshots, with a margin for jitter.
+HISTORY_LIMIT = 36
+#: Compare-and-set attempts of one snapshot before it is answered "busy".
+SAVE_ATTEMPTS = 8
+
+Result = TypeVar("Result")
+
+
+@dataclass
+class Session:
+    """One client scene (see the module docstring)."""
+
+    session_id: str
+    frame_id: str | None
+    destinations: tuple[tuple[float, float], ...]
+    tracker: GoalTracker
+    owner: str = ""
+    histories: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
+    obstacles: object | None = None
+    last_timestamp: float | None = None
+    snapshots: int = 0
+
+    def histories_with(self, timestamp: float, ids: list[str], positions: np.ndarray
+                       ) -> list[list[tuple[float, float, float]]]:
+        """The history of each of ``ids`` as :meth:`observe` of these positions will leave it
+        (the last ``HISTORY_LIMIT`` observations); the session is not changed."""
+        return [[*self.histories.get(agent_id, ()), (timestamp, x, y)][-HISTORY_LIMIT:]
+                for agent_id, (x, y) in zip(ids, positions.tolist(), strict=True)]
+
+    def observe(self, timestamp: float, ids: list[str], positions: np.ndarray,
+                histories: list[list[tuple[float, float, float]]]) -> None:
+        """Apply one snapshot's positions, with ``histories`` what :meth:`histories_with` gave
+        for them (the caller has already built its scene from them). The tracker checks
+        everything first and changes nothing if it refuses (ValueError), so neither does
+        this."""
+        self.tracker.update(ids, positions, timestamp)
+        for agent_id, history in zip(ids, histories, strict=True):
+            self.histories[agent_id] = history
+        # Tracks the tracker forgot (unseen for forget_after_s) lose their history too.
+        tracked = set(self.tracker.ids)
+        for agent_id in [k for k in self.histories if k not in tracked]:
+            del self.histories[agent_id]
+        self.last_timestamp = timestamp
+        self.snapshots += 1
+
+
+def new_session(owner: str, session_id: str, frame_id: str | None,
+                destinations: list[tuple[float, float]], goal_config: GoalConfig) -> Session:
+    """A session before its first snapshot."""
+    return Session(session_id, frame_id, tuple(map(tuple, destinations)),
+                   GoalTracker(goal_config, destinations or None), owner=owner)
+
+
+class SessionStore(Protocol):
+    """What the service needs of a session store (see the module docstring)."""
+
+    #: Sessions dropped so far, by reason ("ttl", "lru"); zeros where the store expires them
+    #: itself (Redis).
+    evicted: dict[str, int]
+
+    def locked(self, owner: str, session_id: str) -> AbstractAsyncContextManager[object]:
+        """Held from ``load`` to ``save`` of one snapshot."""
+        ...
+
+    async def load(self, owner: str, session_id: str) -> tuple[Session | None, int]: ...
+
+    async def save(self, session: Session, expected_version: int) -> bool: ...
+
+    async def delete(self, owner: str, session_id: str) -> bool: ...
+
+    async def count(self) -> int: ...
+
+
+class StoreUnavailableError(RuntimeError):
+    """The store did not answer; nothing was written."""
+
+
+class SessionBusyError(RuntimeError):
+    """Every compare-and-set attempt of a snapshot lost to another writer."""
+
+
+async def apply_snapshot(store: SessionStore, owner: str, session_id: str,
+                         create: Callable[[], Session],
+                         apply: Callable[[Session], Awaitable[Result]]) -> Result:
+    """Load the session (or ``create`` it), ``apply`` the snapshot to it and save it; when
+    another writer saved first, reload and apply again, up to ``SAVE_ATTEMPTS`` times.
+
+    ``apply`` must leave the session unchanged when it raises; nothing is saved then.
+
+    Raises:
+        SessionBusyError: every attempt lost; StoreUnavailableError: the store failed.
+    """
+    async with store.locked(owner, session_id):
+        for _ in range(SAVE_ATTEMPTS):
+            session, version = await store.load(owner, session_id)
+            if session is None:
+                session = create()
+            result = await apply(session)
+            if await store.save(session, version):
+                return result
+    raise SessionBusyError(f"session {session_id!r} changed under {SAVE_ATTEMPTS} attempts "
+                           "in a row")
+
+
+class MemorySessionStore:
+    """Sessions of one process: idle TTL, an LRU cap, one lock per session."""
+
+    def __init__(self, ttl_s: float, max_sessions: int) -> None:
+        self.ttl_s, self.max_sessions = ttl_s, max_sessions
+        #: (owner, session id) → (session, version, last used [monotonic s]), oldest first.
+        self._sessions: OrderedDict[tuple[str, str], tuple[Session, int, float]] = OrderedDict()
+        self._locks: weakref.WeakValueDictionary[tuple[str, str], asyncio.Lock] = (
+            weakref.WeakValueDictionary())
+        self.evicted = {"ttl": 0, "lru": 0}
+
+    def __len__(self) -> int:
+        return len(self._sessions)
+
+    def expire(self, now: float | None = None) -> None:
+        """Drop the sessions idle for longer than the TTL."""
+        now = time.monotonic() if now is None else now
+        while self._sessions:
+            key, (_, _, used) = next(iter(self._sessions.items()))
+            if now - used <= self.ttl_s:
+                break
+            del self._sessions[key]
+            self.evicted["ttl"] += 1
+
+    def locked(self, owner: str, session_id: str) -> asyncio.Lock:
+        key = (owner, session_id)
+        lock = self._locks.get(key)
+        if lock is None:
+            lock = self._locks[key] = asyncio.Lock()
+        return lock
+
+    async def load(self, owner: str, session_id: str) -> tuple[Session | None, int]:
+        self.expire()
+        key = (owner, session_id)
+        entry = self._sessions.get(key)
+        if entry is None:
+            return None, 0
+        self._sessions[key] = (entry[0], entry[1], time.monotonic())
+        self._sessions.move_to_end(key)
+        return entry[0], entry[1]
+
+    async def save(self, session: Session, expected_version: int) -> bool:
+        key = (session.owner, session.session_id)
+        entry = self._sessions.get(key)
+        if (entry[1] if entry is not None else 0) != expected_version:
+            return False
+        self._sessions[key] = (session, expected_version + 1, time.monotonic())
+        self._sessions.move_to_end(key)
+        while len(self._sessions) > self.max_sessions:
+            self._sessions.popitem(last=False)
+            self.evicted["lru"] += 1
+        return True
+
+    async def delete(self, owner: str, session_id: str) -> bool:
+        return self._sessions.pop((owner, session_id), None) is not None
+
+    async def count(self) -> int:
+        self.expire()
+        return len(self._sessions)
+
+
+def no_lock() -> AbstractAsyncContextManager[object]:
+    """For stores whose compare-and-set alone keeps concurrent snapshots apart."""
+    return nullcontext()
