@@ -782,8 +782,9 @@ paths:
         '200':
           description: Successful Response
           content:
-            application/json:
-              schema: {}
+            text/plain:
+              schema:
+                type: string
 components:
   schemas:
     AgentPrediction:

@@ -1,4 +1,2 @@
-"""Typed clients for the SFMGNet service (a later issue).
-
-Imports neither torch nor sfmgnet internals.
-"""
+"""Clients of the service: HTTP (sync and async), gRPC (on the service's own converters),
+the recording replay and the load generator. No torch."""

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from sfmgnet.contract import PREDICTED_FORCES
 from sfmgnet.evaluate.canonical import CANONICAL_SCENES, canonical_forces
-from sfmgnet.evaluate.network_predictor import load_network
+from sfmgnet.nn.weights import load_network
 
 
 def main() -> None:

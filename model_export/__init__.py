@@ -1,1 +1,1 @@
-"""ONNX export of the trained rollout and its parity checks (a later issue)."""
+"""The exported graph: the rollout traced to ONNX, its parity against torch, its model card."""

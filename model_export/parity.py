@@ -50,3 +50,4 @@ def random_batches(n_scenes: int, seed: int = 0, scenes_per_batch: int = 20,
             batch["module_mask"] = rng.integers(0, 2, 4).astype(np.float64)
         yield batch
         done += count
+

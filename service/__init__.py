@@ -1,4 +1,4 @@
-"""The prediction service (FastAPI). Built in a later issue; importable now so the layout is fixed.
-
-It may import ``sfmgnet.engine`` and ``sfmgnet.goals`` but never torch.
-"""
+"""The prediction service: REST (FastAPI) and gRPC on one transport-neutral data plane
+(prediction_service.py). It imports the library's numpy layers (``sfmgnet.engine``,
+``sfmgnet.goals``, ``sfmgnet.tracks``, ``sfmgnet.evaluate.metrics``), never torch: a test
+follows every import (tests/test_layers.py)."""

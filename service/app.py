@@ -31,7 +31,6 @@ from service.problems import (
 )
 from service.redis_store import RedisSessionStore
 from service.routes import operations, prediction, sessions
-from service.routes.encoding import OrjsonRoute
 from service.session_store import MemorySessionStore, SessionStore
 from service.settings import Settings
 from sfmgnet.engine import Engine, allowed_cpus, set_thread_cpus
@@ -107,7 +106,6 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     app = FastAPIOffline(title="SFMGNet", version=sfmgnet.__version__, lifespan=lifespan,
                          description=DESCRIPTION)
-    app.router.route_class = OrjsonRoute
     app.state.service, app.state.api_keys, app.state.metrics = service, api_keys, metrics
     app.state.settings = settings
     for router in (sessions.router, prediction.router, operations.router):

@@ -7,6 +7,7 @@ rollout is the exported graph run by :mod:`sfmgnet.engine`. This module only arr
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -15,12 +16,13 @@ from typing import Any
 import numpy as np
 import orjson
 
-from service.schemas import ALL_MODULES, GoalOut, ModelInfo, ObstaclesIn
+from service.schemas import GoalOut, ModelInfo, ObstaclesIn
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import (
     ANNOTATION_STEP_S,
     GOAL_DISTANCE_M,
     HEADING_SPAN_S,
+    MODULE_NAMES,
     PREDICTED_FORCES,
 )
 from sfmgnet.engine import SceneInput, ScenePrediction
@@ -42,7 +44,7 @@ class Track:
 
 
 def module_mask(modules: Sequence[str]) -> tuple[float, ...]:
-    return tuple(1.0 if name in modules else 0.0 for name in ALL_MODULES)
+    return tuple(1.0 if name in modules else 0.0 for name in MODULE_NAMES)
 
 
 def obstacle_arrays(obstacles: ObstaclesIn | None) -> tuple[np.ndarray, np.ndarray]:
@@ -296,3 +298,15 @@ def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[f
         rows[s] = slice(start, start + len(keys[s]))
         start += len(keys[s])
     return [everything.take(rows[s]) if s in rows else None for s in members]
+
+
+def tracks_from(ids: Sequence[str], histories: Sequence[Sequence[Sequence[float]]]) -> list[Track]:
+    """Tracks of ``histories``, all converted in one array: each track's times and positions
+    are contiguous views of it."""
+    lengths = [len(history) for history in histories]
+    rows = np.array(list(itertools.chain.from_iterable(histories)),
+                    dtype=np.float64).reshape(-1, 3)
+    times, points = rows[:, 0].copy(), rows[:, 1:].copy()
+    ends = itertools.accumulate(lengths)
+    return [Track(agent_id, times[end - n:end], points[end - n:end])
+            for agent_id, n, end in zip(ids, lengths, ends, strict=True)]

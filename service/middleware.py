@@ -9,7 +9,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.problems import Problem, problem_response
 
-#: Methods whose body is read, counted against the limit and checked to be JSON.
+#: Methods whose body is read and counted against the limit.
 BODY_METHODS = ("POST", "PUT", "PATCH")
 
 
@@ -57,10 +57,9 @@ class RequestMetrics:
 
 
 class BodyLimit:
-    """Refuse bodies over ``limit`` bytes with 413 and POST bodies that are not declared JSON
-    with 415, before any route reads them (pure ASGI, so a chunked body is counted as it
-    streams). Only POST is checked for its media type: the API takes no other body, so a PUT
-    or PATCH goes on to routing and its 405."""
+    """Refuse bodies over ``limit`` bytes with 413 before any route reads them (pure ASGI, so a
+    chunked body is counted as it streams). The media type is the route's to check
+    (service/routes/encoding.py): only a route knows whether it takes a body."""
 
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit
@@ -71,13 +70,6 @@ class BodyLimit:
             return
         headers = {k.decode().lower(): v.decode() for k, v in scope["headers"]}
         path = scope["path"]
-        media = headers.get("content-type", "").split(";")[0].strip().lower()
-        if scope["method"] == "POST" and media != "application/json":
-            await problem_response(Problem(
-                415, "Unsupported media type",
-                f"content-type must be application/json, got {media or 'none'}"), path)(
-                scope, receive, send)
-            return
         declared = headers.get("content-length")
         if declared is not None and declared.isdigit() and int(declared) > self.limit:
             await self._too_large(scope, receive, send, path)

@@ -6,22 +6,31 @@ import itertools
 import math
 from typing import Annotated, Literal, Protocol, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
 from sfmgnet.config import GoalConfig
-from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
+from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
 
 #: A coordinate [m]: finite, within a 1000 km square (farther is a unit or frame mistake).
-Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+#: Numbers are Strict: JSON's true is not the number 1 (pydantic's lax mode would take it).
+Coordinate = Annotated[StrictFloat, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
 #: A time [s]: finite (epoch seconds are fine).
-Timestamp = Annotated[float, Field(allow_inf_nan=False)]
+Timestamp = Annotated[StrictFloat, Field(allow_inf_nan=False)]
 #: A point in the client's ground-plane frame [m].
 Point = tuple[Coordinate, Coordinate]
 #: Faster than this between two observations of one track is not a walking person [m/s].
 MAX_SPEED_MPS = 15.0
 AgentId = Annotated[str, Field(min_length=1, max_length=64)]
+#: A module's name (``contract.MODULE_NAMES`` as a type; a test holds the two equal).
 ModuleName = Literal["goal", "obstacle", "pedestrian", "group"]
-ALL_MODULES: tuple[ModuleName, ...] = ("goal", "obstacle", "pedestrian", "group")
 
 
 class Strict(BaseModel):
@@ -30,7 +39,8 @@ class Strict(BaseModel):
 
 class Circle(Strict):
     center: Point
-    radius: Annotated[float, Field(gt=0, allow_inf_nan=False, description="[m], > 0")]
+    radius: Annotated[StrictFloat, Field(gt=0, allow_inf_nan=False,
+                                            description="[m], > 0")]
 
 
 class ObstaclesIn(Strict):
@@ -54,8 +64,8 @@ class SceneFields(Strict):
     obstacles: ObstaclesIn | None = None
     destinations: list[Point] = Field(default_factory=list,
                                       description="known destinations (extra goal hypotheses)")
-    horizon_steps: Annotated[int, Field(ge=1, le=HORIZON_STEPS)] = HORIZON_STEPS
-    modules: list[ModuleName] = Field(default_factory=lambda: list(ALL_MODULES))
+    horizon_steps: Annotated[StrictInt, Field(ge=1, le=HORIZON_STEPS)] = HORIZON_STEPS
+    modules: list[ModuleName] = Field(default_factory=lambda: list(MODULE_NAMES))
     frame_id: str | None = Field(default=None, max_length=128)
 
     def _check_groups(self, ids: list[str]) -> None:

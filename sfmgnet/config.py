@@ -200,7 +200,6 @@ class GoalConfig:
         n_hypotheses: K, CTRV hypotheses per track (destinations of the scene come on top).
         max_turn_rad: the CTRV turn over the horizon spans [−max, +max] in K equal steps [rad].
         look_ahead_m: arc length of every CTRV rollout [m] (≈ a walker's 4.8 s).
-        horizon_s: duration of the CTRV rollout [s]; turn rates are ω_k = turn_k / horizon.
         tau_s: relaxation time of the goal-directed motion model [s] (the SFMG τ).
         accel_std_mps2: std of the white acceleration noise of the motion model [m/s²].
         position_std_m: std of the position measurement noise [m].
@@ -217,7 +216,6 @@ class GoalConfig:
     n_hypotheses: int = 9
     max_turn_rad: float = math.pi / 2
     look_ahead_m: float = 8.0
-    horizon_s: float = 4.8
     tau_s: float = 0.5
     accel_std_mps2: float = 1.0
     position_std_m: float = 0.1
@@ -231,7 +229,7 @@ class GoalConfig:
     def __post_init__(self) -> None:
         if self.n_hypotheses < 1:
             raise ValueError(f"GoalConfig.n_hypotheses must be >= 1, got {self.n_hypotheses}")
-        for name in ("look_ahead_m", "horizon_s", "tau_s", "accel_std_mps2", "position_std_m",
+        for name in ("look_ahead_m", "tau_s", "accel_std_mps2", "position_std_m",
                      "initial_speed_std_mps", "forget_after_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"GoalConfig.{name} must be > 0, got {getattr(self, name)!r}")

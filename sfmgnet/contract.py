@@ -28,6 +28,12 @@ SIM_STEPS_PER_ANNOTATION: Final = round(ANNOTATION_STEP_S / SIM_STEP_S)
 #: Predicted steps of a horizon (4.8 s at ``ANNOTATION_STEP_S``).
 HORIZON_STEPS: Final = 12
 
+#: Observed annotation steps of the evaluation protocol (8 positions, 2.8 s of track).
+OBSERVED_STEPS: Final = 8
+
+#: The four modelled forces (modules net1-net4), in the order of every module mask.
+MODULE_NAMES: Final = ("goal", "obstacle", "pedestrian", "group")
+
 #: Names of the force components of Eq. 10, in the order they are stored on the force axis.
 FORCE_COMPONENTS: Final = ("goal", "obstacle", "pedestrian", "group", "noise")
 

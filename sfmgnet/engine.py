@@ -13,7 +13,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import onnxruntime as ort
 
-from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
+from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
 from sfmgnet.engine_contract import INPUT_NAMES, OUTPUT_NAMES, WINDOW_STEPS, contract_description
 
 logger = logging.getLogger(__name__)
@@ -30,7 +30,7 @@ logger = logging.getLogger(__name__)
 #: The shipped model and its card.
 DEFAULT_ONNX = Path("models/sfmgnet.onnx")
 #: All four modules on.
-ALL_MODULES = (1.0, 1.0, 1.0, 1.0)
+ALL_MODULES_ON = (1.0,) * len(MODULE_NAMES)
 
 
 class ModelCardError(ValueError):
@@ -97,16 +97,9 @@ def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
                              f"expected (n, {', '.join(map(str, tail))})")
 
 
-def pad_scenes(scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES,
-               window_steps: int = WINDOW_STEPS) -> dict[str, np.ndarray]:
-    """Stack scenes into one padded batch in the graph's input format."""
-    for i, scene in enumerate(scenes):
-        _check_scene(i, scene, window_steps)
-    return _padded(scenes, module_mask)
-
-
 def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[str, np.ndarray]:
-    """:func:`pad_scenes` of scenes already checked."""
+    """Scenes (each checked by :func:`_check_scene`) stacked into one padded batch in the
+    graph's input format."""
     n = len(scenes)
     a = max(s.n_agents for s in scenes)
     m = max((0 if s.segments is None else len(s.segments)) for s in scenes)
@@ -140,6 +133,16 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
 
 #: A batch smaller than this many agents per thread is not split (a few ms of work).
 MIN_CHUNK_AGENTS = 64
+
+
+def input_chunks(inputs: dict[str, np.ndarray], scenes_per_chunk: int
+                 ) -> Iterator[dict[str, np.ndarray]]:
+    """Graph-format inputs of many scenes, ``scenes_per_chunk`` scenes at a time (the module
+    mask, which has no scene axis, shared by every chunk)."""
+    n_scenes = len(inputs["window"])
+    for start in range(0, n_scenes, scenes_per_chunk):
+        yield {k: (v if k == "module_mask" else v[start:start + scenes_per_chunk])
+               for k, v in inputs.items()}
 
 
 def chunk_scenes(n_agents: Sequence[int], parallel_calls: int, max_batch_agents: int
@@ -259,7 +262,7 @@ class Engine:
         """The graph on an already padded batch: (positions, velocities, forces)."""
         return tuple(self.session.run(list(OUTPUT_NAMES), batch))
 
-    def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES
+    def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON
                 ) -> list[ScenePrediction]:
         """Predict every scene; scenes of similar size share a padded call, and the calls of a
         large batch run ``parallel_calls`` at a time."""

@@ -12,7 +12,7 @@ import numpy as np
 
 from sfmgnet.contract import NO_GROUP
 from sfmgnet.data.base import Recording
-from sfmgnet.data.opentraj import world_to_pixels
+from sfmgnet.data.opentraj_files import world_to_pixels
 from sfmgnet.evaluate.predictors import Prediction
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.sim.crowd import SPLIT_NAMES, SyntheticCrowd

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from sfmgnet.data import load_scene
-from sfmgnet.evaluate.windows import OBS_STEPS, scene_windows
+from sfmgnet.evaluate.windows import OBSERVED_STEPS, scene_windows
 
 HERE = Path(__file__).parent
 FRAMES = (4630, 4880)  # the paper's case study (pedestrians 84-91)
@@ -35,7 +35,7 @@ def main() -> None:
             groups.setdefault(int(windows.group_id[entry, a]), []).append(agent_id)
     segments = windows.segments[entry][windows.segment_mask[entry]]
     obstacles = {"segments": np.round(segments, 3).tolist()[:12], "circles": []}
-    now = round(float((OBS_STEPS - 1) * windows.step_s), 2)
+    now = round(float((OBSERVED_STEPS - 1) * windows.step_s), 2)
     predict = {"timestamp": now, "agents": agents,
                "groups": [g for g in groups.values() if len(g) > 1],
                "obstacles": obstacles, "horizon_steps": 12, "frame_id": "eth_world"}

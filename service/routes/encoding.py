@@ -11,6 +11,7 @@ from fastapi import Request, Response
 from fastapi.routing import APIRoute
 
 from service import inference
+from service.problems import Problem
 
 
 class _OrjsonRequest(Request):
@@ -24,17 +25,29 @@ class _OrjsonRequest(Request):
             try:
                 self._json = orjson.loads(body)
             except orjson.JSONDecodeError:
-                self._json = json.loads(body)
+                try:
+                    self._json = json.loads(body)
+                except UnicodeDecodeError as error:  # FastAPI would answer a bare 400
+                    raise json.JSONDecodeError(f"not UTF-8 ({error.reason})", "",
+                                               error.start) from None
         return self._json
 
 
 class OrjsonRoute(APIRoute):
-    """Routes whose bodies are parsed by :class:`_OrjsonRequest`."""
+    """Routes whose bodies are parsed by :class:`_OrjsonRequest`. A route that takes a body
+    refuses one not declared ``application/json`` with 415; this is checked here, after
+    routing, so a method a route does not take is routing's 405 whatever its body."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
+        takes_body = self.body_field is not None
 
         async def route(request: Request) -> Response:
+            if takes_body:
+                media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+                if media != "application/json":
+                    raise Problem(415, "Unsupported media type", "content-type must be "
+                                  f"application/json, got {media or 'none'}")
             return await handler(_OrjsonRequest(request.scope, request.receive))
 
         return route

@@ -6,12 +6,14 @@ import json
 from typing import Any
 
 from fastapi import APIRouter, Request, Response
+from fastapi.responses import PlainTextResponse
 
 from service.deps import AUTHORIZED, Service
 from service.metrics import CONTENT_TYPE_LATEST, ServiceMetrics
 from service.problems import Problem, problem_response, problem_responses
+from service.routes.encoding import OrjsonRoute
 
-router = APIRouter()
+router = APIRouter(route_class=OrjsonRoute)
 
 
 @router.get("/v1/model", dependencies=AUTHORIZED, tags=["model"], summary="The model card",
@@ -36,7 +38,8 @@ async def readyz(service: Service) -> Response:
                     media_type="application/json")
 
 
-@router.get("/metrics", tags=["operations"], summary="Prometheus metrics")
+@router.get("/metrics", tags=["operations"], summary="Prometheus metrics",
+            response_class=PlainTextResponse)
 async def metrics(request: Request, service: Service) -> Response:
     registry: ServiceMetrics = request.app.state.metrics
     try:

@@ -8,11 +8,12 @@ from fastapi import APIRouter, Body, Response
 
 from service.deps import AUTHORIZED, Service
 from service.problems import problem_responses
-from service.routes.encoding import json_body
+from service.routes.encoding import OrjsonRoute, json_body
 from service.routes.examples import example
 from service.schemas import BatchRequest, BatchResponse, PredictionResponse, PredictRequest
 
-router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED)
+router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,
+                   route_class=OrjsonRoute)
 
 
 @router.post("/predict", response_model=PredictionResponse,

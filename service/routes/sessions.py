@@ -9,7 +9,7 @@ from fastapi import Path as PathParam
 
 from service.deps import Owner, Service
 from service.problems import problem_responses
-from service.routes.encoding import json_body
+from service.routes.encoding import OrjsonRoute, json_body
 from service.routes.examples import example
 from service.schemas import PredictionResponse, SessionState, SnapshotRequest
 
@@ -17,7 +17,7 @@ SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
 SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
                                      description="1-64 of A-Z a-z 0-9 . _ ~ -")]
 
-router = APIRouter(prefix="/v1/sessions", tags=["sessions"])
+router = APIRouter(prefix="/v1/sessions", tags=["sessions"], route_class=OrjsonRoute)
 
 
 @router.post("/{session_id}/snapshots", response_model=PredictionResponse,

@@ -20,7 +20,7 @@ import torch
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import GOAL_SOURCES, HEADING_SPAN_S, NO_GROUP
 from sfmgnet.data.base import Recording, Tracks
-from sfmgnet.evaluate.windows import OBS_STEPS, WindowBatch, build_windows, concatenate
+from sfmgnet.evaluate.windows import OBSERVED_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
 from sfmgnet.physics.forces import Obstacles, social_accelerations
 from sfmgnet.tracks import grid_heading_directions
@@ -45,7 +45,7 @@ def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | Non
     history = torch.as_tensor(windows.history, dtype=dtype)
     seen = torch.as_tensor(windows.history_mask)
     social = torch.zeros_like(history)
-    for step in range(1, OBS_STEPS):
+    for step in range(1, OBSERVED_STEPS):
         mask = seen[:, :, step] & seen[:, :, step - 1]
         social[:, :, step] = social_accelerations(history[:, :, step], history[:, :, step - 1],
                                                   mask, group_id, obstacles, windows.step_s,
@@ -204,7 +204,7 @@ def goal_points(windows: WindowBatch, config: GoalConfig, source: str,
     """
     if source not in GOAL_SOURCES:
         raise ValueError(f"goal source {source!r}; known: {', '.join(GOAL_SOURCES)}")
-    now = windows.history[:, :, OBS_STEPS - 1]
+    now = windows.history[:, :, OBSERVED_STEPS - 1]
     # The heading the service computes from a session's tracks, on the annotation grid.
     heading = grid_heading_directions(windows.history, windows.history_mask, windows.step_s,
                                       HEADING_SPAN_S[source])

@@ -13,13 +13,13 @@ import numpy as np
 from sfmgnet.contract import ANNOTATION_STEP_S
 from sfmgnet.evaluate.metrics import displacement_errors, near_collision_rate
 from sfmgnet.evaluate.predictors import Predictor
-from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 
 logger = logging.getLogger(__name__)
 
 
 def check_prediction_shape(name: str, positions: np.ndarray, windows: WindowBatch) -> None:
-    expected = (windows.n_scenes, windows.agent_mask.shape[1], PRED_STEPS, 2)
+    expected = (windows.n_scenes, windows.agent_mask.shape[1], HORIZON_STEPS, 2)
     if positions.shape != expected:
         raise ValueError(f"predictor {name!r} returned positions of shape {positions.shape}, "
                          f"expected {expected}")
@@ -53,7 +53,7 @@ def evaluate(scenes: Mapping[str, WindowBatch], predictors: Sequence[Predictor]
         {collision_rate, windows}}}``; the average is the mean over the listed scenes.
     """
     results: dict[str, Any] = {
-        "protocol": {"obs": OBS_STEPS, "pred": PRED_STEPS, "step_s": ANNOTATION_STEP_S},
+        "protocol": {"obs": OBSERVED_STEPS, "pred": HORIZON_STEPS, "step_s": ANNOTATION_STEP_S},
         "scenes": {},
         "average": {},
         "ground_truth": {},

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M
-from sfmgnet.engine import Engine
+from sfmgnet.engine import Engine, input_chunks
 from sfmgnet.engine_contract import WINDOW_STEPS
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
@@ -23,18 +20,7 @@ from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
 from sfmgnet.nn.weights import load_network
 from sfmgnet.physics.forces import Obstacles
 
-#: Default location of the shipped weights: the real-data model, and the paper's
-#: synthetic-trained model kept as a labelled baseline.
-DEFAULT_MODEL = Path("models/sfmgnet.pt")
-DEFAULT_SYNTHETIC_MODEL = Path("models/sfmgnet-synthetic.pt")
-#: Predictor name suffix → module mask (Table 2's ablations; "" is the full model).
-ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"}
-#: The forces-off ablation, named on request (``sfmgnet-kinematic``); not in Table 2.
-KINEMATIC_SUFFIX = "-kinematic"
-#: Every predictor name suffix a network family has → its module mask.
-ALL_SUFFIXES = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
-
-__all__ = ["load_network", "network_inputs", "network_predictors"]
+__all__ = ["load_network", "network_inputs"]
 
 
 def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: str,
@@ -105,43 +91,9 @@ class SFMGNetONNXPredictor:
         x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation,
                            self.engine.window_steps)
         positions, forces = [], []
-        for start in range(0, windows.n_scenes, self.chunk_scenes):
-            part = {k: (v if k == "module_mask" else v[start:start + self.chunk_scenes])
-                    for k, v in x.items()}
+        for part in input_chunks(x, self.chunk_scenes):
             p, _, f = self.engine.run_padded(part)
             positions.append(p)
             forces.append(f)
         return Prediction(np.concatenate(positions).astype(np.float64),
                           np.concatenate(forces).astype(np.float64))
-
-
-def training_card(model: Path) -> dict[str, Any]:
-    """The training card of the weights at ``model`` (``<name>.train.json`` beside them), or
-    an empty dict."""
-    card = model.with_suffix(".train.json")
-    return json.loads(card.read_text()) if card.is_file() else {}
-
-
-def training_scenes(model: Path) -> list[str]:
-    """The real scenes the weights at ``model`` were trained on (none for the synthetic-trained
-    model)."""
-    return list(training_card(model).get("training_scenes", []))
-
-
-def network_predictors(model: Path, goal_source: str | None = None,
-                       teacher_forced: bool = False, prefix: str = "sfmgnet"
-                       ) -> dict[str, SFMGNetPredictor]:
-    """``prefix`` and its ablations ``prefix``-att, -abr, -abrpr, -kinematic, all from the
-    weights at ``model``, as honest rollouts or (``teacher_forced``) under the paper's
-    protocol; ``goal_source`` None: the one the model's card names (chosen on validation),
-    else ``contract.DEFAULT_GOAL_SOURCE``."""
-    goal_source = goal_source or training_card(model).get("goal_source", DEFAULT_GOAL_SOURCE)
-    from sfmgnet.evaluate.teacher_forced import TeacherForcedSFMGNet
-
-    net = load_network(model)
-    if teacher_forced and net.architecture != "synthetic":
-        raise ValueError(f"{model}: the teacher-forced protocol is the paper's, defined for "
-                         "its synthetic-trained model only")
-    kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
-    return {prefix + suffix: kind(net, prefix + suffix, ablation, goal_source=goal_source)
-            for suffix, ablation in ALL_SUFFIXES.items()}

@@ -16,7 +16,7 @@ import torch
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import SIM_STEP_S
 from sfmgnet.evaluate.goals import goal_points
-from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import rollout
@@ -53,8 +53,8 @@ def observed_displacements(windows: WindowBatch, n: int) -> tuple[np.ndarray, np
     Returns:
         (mean displacement (S, A, 2), count used (S, A)).
     """
-    steps = windows.history[:, :, OBS_STEPS - n - 1:]
-    mask = windows.history_mask[:, :, OBS_STEPS - n - 1:]
+    steps = windows.history[:, :, OBSERVED_STEPS - n - 1:]
+    mask = windows.history_mask[:, :, OBSERVED_STEPS - n - 1:]
     valid = mask[:, :, 1:] & mask[:, :, :-1]
     displacement = np.where(valid[..., None], np.diff(steps, axis=2), 0.0)
     count = valid.sum(axis=2)
@@ -74,8 +74,8 @@ class ConstantVelocity:
 
     def predict(self, windows: WindowBatch) -> Prediction:
         step, _ = observed_displacements(windows, self.n_displacements)
-        now = windows.history[:, :, OBS_STEPS - 1]
-        ahead = np.arange(1, PRED_STEPS + 1)[None, None, :, None]
+        now = windows.history[:, :, OBSERVED_STEPS - 1]
+        ahead = np.arange(1, HORIZON_STEPS + 1)[None, None, :, None]
         return Prediction(now[:, :, None, :] + ahead * step[:, :, None, :])
 
 
@@ -104,7 +104,7 @@ class SFMGBaseline:
         mean3, _ = observed_displacements(windows, 3)
         velocity = last / windows.step_s
         speed = np.linalg.norm(mean3, axis=-1) / windows.step_s
-        now = windows.history[:, :, OBS_STEPS - 1]
+        now = windows.history[:, :, OBSERVED_STEPS - 1]
         goal = goal_points(windows, self.goal_config, self.goal_source, self.goal_distance_m)
         return self._roll(windows, now, velocity, goal, speed, dtype)
 
@@ -133,7 +133,7 @@ class SFMGBaseline:
             acceleration,
             max_speed=params.max_speed_factor * speed_t,
             agent_mask=mask,
-            n_outputs=PRED_STEPS,
+            n_outputs=HORIZON_STEPS,
             output_every=per_output,
             dt_s=self.dt_s,
         )

@@ -27,7 +27,7 @@ from sfmgnet.contract import GOAL_DISTANCE_M
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Prediction
-from sfmgnet.evaluate.windows import OBS_STEPS, PRED_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.nn.features import agent_features, interpolate_window
 from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.physics.forces import Obstacles
@@ -46,8 +46,8 @@ def true_velocities(windows: WindowBatch) -> tuple[np.ndarray, np.ndarray]:
     """
     positions = np.concatenate([windows.history, windows.future], axis=2)
     known = np.concatenate([windows.history_mask, windows.future_mask], axis=2)
-    ahead = slice(OBS_STEPS, OBS_STEPS + PRED_STEPS)
-    behind = slice(OBS_STEPS - 2, OBS_STEPS - 2 + PRED_STEPS)
+    ahead = slice(OBSERVED_STEPS, OBSERVED_STEPS + HORIZON_STEPS)
+    behind = slice(OBSERVED_STEPS - 2, OBSERVED_STEPS - 2 + HORIZON_STEPS)
     velocity = (positions[:, :, ahead] - positions[:, :, behind]) / (2 * windows.step_s)
     return velocity, known[:, :, ahead] & known[:, :, behind]
 
@@ -61,7 +61,7 @@ class TeacherForcedConstantVelocity:
     def predict(self, windows: WindowBatch) -> Prediction:
         velocity, known = true_velocities(windows)
         velocity = np.where(known[..., None], velocity, 0.0)
-        now = windows.history[:, :, OBS_STEPS - 1]
+        now = windows.history[:, :, OBSERVED_STEPS - 1]
         return Prediction(now[:, :, None] + np.cumsum(velocity * windows.step_s, axis=2))
 
 
@@ -92,8 +92,8 @@ class TeacherForcedSFMGNet(SFMGNetPredictor):
         previous = history[:, :, -1]
         positions, forces = [], []
         with torch.no_grad():
-            for k in range(PRED_STEPS):
-                step = OBS_STEPS + k
+            for k in range(HORIZON_STEPS):
+                step = OBSERVED_STEPS + k
                 present = agent_mask & truth_mask[:, :, step] & torch.as_tensor(known_np[:, :, k])
                 window = interpolate_window(history, history_mask, step_s)
                 # The same window shape, moved so that it ends at the true position of step k:

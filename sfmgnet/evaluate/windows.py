@@ -13,14 +13,11 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from sfmgnet.contract import NO_GROUP
+from sfmgnet.contract import HORIZON_STEPS, NO_GROUP, OBSERVED_STEPS
 from sfmgnet.data.base import Recording, Scene
 
-#: Observed annotation steps (3.2 s).
-OBS_STEPS = 8
-#: Predicted annotation steps (4.8 s).
-PRED_STEPS = 12
-WINDOW_STEPS = OBS_STEPS + PRED_STEPS
+#: Annotation steps of one protocol window: observed, then predicted (8 + 12 = 20, 8 s).
+PROTOCOL_STEPS = OBSERVED_STEPS + HORIZON_STEPS
 #: A non-target pedestrian joins a scene when annotated at the last this many observed steps.
 MIN_HISTORY_STEPS = 2
 
@@ -109,7 +106,7 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
     position[frame_index, id_index] = tracks.position
 
     # step_index[i, k]: index of frame frames[i] + k·stride, or −1 if no annotation has it.
-    wanted = frames[:, None] + tracks.frame_stride * np.arange(WINDOW_STEPS)[None, :]
+    wanted = frames[:, None] + tracks.frame_stride * np.arange(PROTOCOL_STEPS)[None, :]
     step_index = np.searchsorted(frames, wanted)
     found = step_index < len(frames)
     found[found] = frames[step_index[found]] == wanted[found]
@@ -118,7 +115,7 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
     annotated = present[step_index] & found[:, :, None]
     target = annotated.all(axis=1)
     starts = np.flatnonzero(target.any(axis=1))
-    in_scene = annotated[starts][:, OBS_STEPS - MIN_HISTORY_STEPS:OBS_STEPS].all(axis=1)
+    in_scene = annotated[starts][:, OBSERVED_STEPS - MIN_HISTORY_STEPS:OBSERVED_STEPS].all(axis=1)
     n_agents = int(in_scene.sum(axis=1).max()) if len(starts) else 0
     # The first n_agents agents present in each scene, in id order (stable sort keeps it).
     columns = np.argsort(~in_scene, axis=1, kind="stable")[:, :n_agents]
@@ -126,7 +123,7 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
     agent_mask = np.take_along_axis(in_scene, columns, axis=1)
     steps = step_index[starts]  # (S, 20)
     pos = position[steps[:, None, :], columns[:, :, None]]  # (S, A, 20, 2)
-    seen = annotated[starts[:, None, None], np.arange(WINDOW_STEPS)[None, None, :],
+    seen = annotated[starts[:, None, None], np.arange(PROTOCOL_STEPS)[None, None, :],
                      columns[:, :, None]] & agent_mask[:, :, None]  # (S, A, 20)
     pos = np.where(seen[..., None], pos, 0.0)
 
@@ -145,10 +142,10 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
         start_frame=frames[starts],
         agent_id=np.where(agent_mask, ids[columns], -1),
         agent_mask=agent_mask,
-        history=pos[:, :, :OBS_STEPS],
-        history_mask=seen[:, :, :OBS_STEPS],
-        future=pos[:, :, OBS_STEPS:],
-        future_mask=seen[:, :, OBS_STEPS:],
+        history=pos[:, :, :OBSERVED_STEPS],
+        history_mask=seen[:, :, :OBSERVED_STEPS],
+        future=pos[:, :, OBSERVED_STEPS:],
+        future_mask=seen[:, :, OBSERVED_STEPS:],
         target_mask=target[rows, columns] & agent_mask,
         group_id=group_id,
         segments=segments,

@@ -1,4 +1,3 @@
-"""SFMGNet in torch: features, the four modules and the recombination, the rollout.
-
-This is the graph a later issue exports to ONNX.
-"""
+"""SFMGNet in torch: features, the paper's four modules and recombination, the real-data
+model (the kinematic estimate and the calibrated forces), the rollout, weights files. The
+rollout is what model_export/ traces into the ONNX graph."""

@@ -4,7 +4,9 @@ dict tagged with its architecture)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -44,3 +46,16 @@ def load_network(path: Path, dtype: torch.dtype = torch.float64) -> RolloutNetwo
     except (RuntimeError, KeyError, TypeError) as error:
         raise ValueError(f"model: {path} does not hold SFMGNet weights: {error}") from error
     return net.to(dtype).eval()
+
+
+def training_card(model: Path) -> dict[str, Any]:
+    """The training card of the weights at ``model`` (``<name>.train.json`` beside them), or
+    an empty dict."""
+    card = model.with_suffix(".train.json")
+    return json.loads(card.read_text()) if card.is_file() else {}
+
+
+def training_scenes(model: Path) -> list[str]:
+    """The real scenes the weights at ``model`` were trained on (none for the synthetic-trained
+    model)."""
+    return list(training_card(model).get("training_scenes", []))

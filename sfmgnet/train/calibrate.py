@@ -18,8 +18,9 @@ import sfmgnet
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import GOAL_SOURCES
 from sfmgnet.evaluate.harness import evaluate
-from sfmgnet.evaluate.network_predictor import ALL_SUFFIXES, SFMGNetPredictor
+from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
+from sfmgnet.evaluate.registry import ALL_SUFFIXES
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import MODULES, SFMGNet

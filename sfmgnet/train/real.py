@@ -31,7 +31,7 @@ from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.metrics import displacement_errors
 from sfmgnet.evaluate.network_predictor import network_inputs
-from sfmgnet.evaluate.windows import PRED_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import HORIZON_STEPS, WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.nn.rollout import network_rollout
@@ -112,7 +112,7 @@ def time_split(windows: WindowBatch, validation_fraction: float
         frames = windows.start_frame[mine]
         stride = recording_stride(frames)
         cut = np.quantile(frames, 1.0 - validation_fraction)
-        span = (windows.history.shape[2] + PRED_STEPS - 1) * stride
+        span = (windows.history.shape[2] + HORIZON_STEPS - 1) * stride
         validation[mine] = frames >= cut
         train[mine] = frames + span < cut
     return train, validation

@@ -10,13 +10,8 @@ import numpy as np
 import pytest
 
 from sfmgnet.data import SceneUnavailableError, available_scenes, load_scene
-from sfmgnet.data.opentraj import (
-    read_destinations,
-    read_groups,
-    read_map,
-    read_tracks,
-    wall_crossing_share,
-)
+from sfmgnet.data.opentraj import wall_crossing_share
+from sfmgnet.data.opentraj_files import read_destinations, read_groups, read_map, read_tracks
 
 OBSMAT_ROW = "{frame} {pid} {x} 0 {y} 0 0 0\n"
 

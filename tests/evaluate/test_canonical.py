@@ -13,8 +13,8 @@ import pytest
 import torch
 
 from sfmgnet.evaluate.canonical import CANONICAL_SCENES, canonical_forces, cosine
-from sfmgnet.evaluate.network_predictor import load_network
 from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.nn.weights import load_network
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.tracks import grid_windows
 

@@ -113,8 +113,9 @@ def test_plot_scene_cli(data_root, tmp_path, capsys):
 def test_network_predictor_runs_through_the_harness(tmp_path):
     import torch
 
-    from sfmgnet.evaluate.network_predictor import load_network, network_predictors
+    from sfmgnet.evaluate.registry import network_predictors
     from sfmgnet.nn.modules import SFMGNet
+    from sfmgnet.nn.weights import load_network
 
     torch.manual_seed(0)
     path = tmp_path / "sfmgnet.pt"

@@ -56,7 +56,7 @@ def test_one_graph_with_metadata(exported):
 
 def test_parity_with_torch_on_random_scenes_and_edge_cases(exported):
     weights, out, _ = exported
-    from sfmgnet.evaluate.network_predictor import load_network
+    from sfmgnet.nn.weights import load_network
 
     graph = RolloutGraph(load_network(weights))
     engine = Engine(out, warm_up=False)
@@ -122,7 +122,7 @@ def test_a_graph_evaluating_the_network_every_fourth_step_matches_torch(exported
     metadata = export_rollout(weights, out, evaluate_every=4)
     write_card(out)
     assert metadata["evaluate_every"] == "4" and metadata["network_update_s"] == "0.4"
-    from sfmgnet.evaluate.network_predictor import load_network
+    from sfmgnet.nn.weights import load_network
 
     fast = compare(RolloutGraph(load_network(weights), evaluate_every=4), Engine(out),
                    random_batches(20, seed=2, scenes_per_batch=5))

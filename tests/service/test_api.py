@@ -338,3 +338,17 @@ def test_every_error_a_route_gives_is_documented_as_a_problem(client):
         if status != "200":
             assert list(response["content"]) == ["application/problem+json"]
     assert "404" in schema["paths"]["/v1/sessions/{session_id}"]["get"]["responses"]
+
+
+def test_every_route_parses_with_orjson_and_a_405_names_every_method(client):
+    from service.routes import operations, prediction, sessions
+    from service.routes.encoding import OrjsonRoute
+
+    routes = [r for m in (operations, prediction, sessions) for r in m.router.routes]
+    assert len(routes) >= 9 and all(isinstance(r, OrjsonRoute) for r in routes)
+    put = client.put("/v1/sessions/x", json={})
+    assert put.status_code == 405 and put.headers["allow"] == "DELETE, GET"
+    # Not UTF-8: the orjson request names the body (Starlette's own answers a bare 400).
+    broken = client.post("/v1/batch", content=b"\xef\x59\x01",
+                         headers={"content-type": "application/json"})
+    assert broken.status_code == 422 and broken.json()["errors"][0]["field"] == "body"

@@ -13,7 +13,8 @@ import pytest
 
 from service.app import pin_event_loop
 from service.batcher import EngineBatcher
-from sfmgnet.cli import CommandError, engine_cpu_of, main
+from sfmgnet.cli import CommandError, main
+from sfmgnet.cli.serve import engine_cpu_of
 from sfmgnet.engine import Engine, SceneInput, allowed_cpus
 
 ALLOWED = allowed_cpus()

@@ -1,32 +1,27 @@
-"""Schemathesis against the running server: generated requests for every operation (bounded
-examples), none may get a 5xx, and every refusal is problem+json."""
+"""Schemathesis against the running server, as a user would run it: ``st run`` with every
+check and every phase (examples, coverage, fuzzing, stateful), bounded examples per
+operation; it must find nothing (no 5xx, every status, content type and header as the schema
+documents them, 405 for undeclared methods). The one setting, and why, is in
+tests/service/schemathesis.toml."""
 
 from __future__ import annotations
 
-import schemathesis
-from hypothesis import HealthCheck, given, settings
+import os
+import subprocess
+import sys
+from pathlib import Path
 
-EXAMPLES_PER_OPERATION = int(__import__("os").environ.get("SFMGNET_FUZZ_EXAMPLES", "25"))
+EXAMPLES_PER_OPERATION = os.environ.get("SFMGNET_FUZZ_EXAMPLES", "25")
+SEED = os.environ.get("SFMGNET_FUZZ_SEED", "0")
+CONFIG = Path(__file__).with_name("schemathesis.toml")
 
 
-def test_no_request_gets_a_server_error(server):
-    schema = schemathesis.openapi.from_url(f"{server}/openapi.json")
-    checked = []
-    for result in schema.get_all_operations():
-        operation = result.ok()
-
-        @given(case=operation.as_strategy())
-        @settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None, database=None,
-                  suppress_health_check=list(HealthCheck))
-        def check(case) -> None:
-            response = case.call(timeout=30)
-            assert response.status_code < 500, (case.method, case.formatted_path,
-                                                 case.body, response.text[:500])
-            if response.status_code >= 400:
-                media = response.headers["content-type"]
-                media = media[0] if isinstance(media, list) else media
-                assert media.startswith("application/problem+json"), response.headers
-
-        check()
-        checked.append(f"{operation.method.upper()} {operation.path}")
-    assert "POST /v1/sessions/{session_id}/snapshots" in checked and len(checked) >= 9
+def test_schemathesis_finds_nothing_with_every_check_and_phase(server):
+    st = Path(sys.executable).parent / "st"
+    run = subprocess.run(
+        [str(st), "--config-file", str(CONFIG), "run", f"{server}/openapi.json",
+         "--checks", "all", "--phases", "examples,coverage,fuzzing,stateful",
+         "--max-examples", EXAMPLES_PER_OPERATION, "--seed", SEED, "--no-color"],
+        capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
+    assert "Selected: 9/9" in run.stdout and "Tested: 9" in run.stdout, run.stdout[-3000:]

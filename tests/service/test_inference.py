@@ -79,3 +79,12 @@ def test_a_refused_history_names_its_scene():
     with pytest.raises(SceneHistoryError) as raised:
         goal_estimates([good, good, bad], GoalConfig())
     assert raised.value.index == 2 and "finite" in str(raised.value)
+
+
+def test_the_schema_names_the_modules_the_contract_names():
+    from typing import get_args
+
+    from service.schemas import ModuleName
+    from sfmgnet.contract import MODULE_NAMES
+
+    assert get_args(ModuleName) == MODULE_NAMES

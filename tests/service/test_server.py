@@ -64,7 +64,7 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     from sfmgnet.data import load_scene
     from sfmgnet.engine import Engine
     from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor
-    from sfmgnet.evaluate.windows import OBS_STEPS, scene_windows
+    from sfmgnet.evaluate.windows import OBSERVED_STEPS, scene_windows
 
     scene = load_scene(DATA_ROOT, "eth")
     recording = scene.recording()
@@ -75,7 +75,7 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     assert result.summary()["scored"] > 20
     windows = scene_windows(scene)
     stride = recording.tracks.frame_stride
-    now_frame = windows.start_frame + (OBS_STEPS - 1) * stride
+    now_frame = windows.start_frame + (OBSERVED_STEPS - 1) * stride
     keep = (windows.start_frame >= 4630) & (now_frame + 12 * stride <= 4880)
     windows = windows.select(keep)
     engine = Engine(Path("models/sfmgnet.onnx"))

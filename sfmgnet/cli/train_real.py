@@ -1,6 +1,6 @@
 """``sfmgnet train --real-scenes``: the calibrated model on real tracks, and ``--loso``, the
 leave-one-scene-out table. Its arguments are defined here, beside the code that reads them;
-``sfmgnet.cli`` adds them to the ``train`` subcommand."""
+sfmgnet/cli/train.py adds them to the ``train`` subcommand."""
 
 from __future__ import annotations
 
@@ -10,11 +10,18 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from sfmgnet.cli.common import (
+    CommandError,
+    name_list,
+    non_negative_float,
+    positive_float,
+    positive_int,
+)
+
 logger = logging.getLogger("sfmgnet")
 
 
-def add_real_arguments(train: argparse.ArgumentParser, name_list: Any, positive_int: Any,
-                       positive_float: Any, non_negative_float: Any) -> None:
+def add_real_arguments(train: argparse.ArgumentParser) -> None:
     """The real-data options of ``sfmgnet train``."""
     real = train.add_argument_group(
         "real scenes", "train the calibrated model end to end through the rollout on real "
@@ -51,8 +58,7 @@ def add_real_arguments(train: argparse.ArgumentParser, name_list: Any, positive_
     real.add_argument("--json", type=Path, default=None, help="write the --loso results here")
 
 
-def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
-                   data_root: Path) -> None:
+def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
     """Train the calibrated model on ``args.real_scenes`` (or run ``--loso``)."""
     from sfmgnet.data import SceneUnavailableError, load_scene
     from sfmgnet.evaluate.harness import format_collision_table, format_table
@@ -67,13 +73,13 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
     # The recipe starts from the synthetic-trained modules: the paper's physics as the prior.
     init = args.init if args.init is not None else args.synthetic_model
     if not init.is_file():
-        raise command_error(f"--init: no such file: {init}")
+        raise CommandError(f"--init: no such file: {init}")
     scenes = {}
     for name in args.real_scenes:
         try:
             scenes[name] = scene_windows(load_scene(data_root, name))
         except SceneUnavailableError as error:
-            raise command_error(f"--real-scenes: {error}") from error
+            raise CommandError(f"--real-scenes: {error}") from error
     config = RealTrainConfig(steps=args.steps, entries_per_scene=args.entries_per_scene,
                              lr=args.lr, fde_weight=args.fde_weight,
                              validate_every=args.validate_every,
@@ -91,12 +97,12 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
     try:
         if args.loso:
             results = leave_one_scene_out(scenes, init, config,
-                                          _loso_baselines(args, command_error), out, progress)
+                                          _loso_baselines(args), out, progress)
         else:
             result, source, losses = train_real_model(scenes, init, config, progress)
             card = write_real_model(result, source, losses, scenes, init, config, args.out)
     except ValueError as error:
-        raise command_error(str(error)) from error
+        raise CommandError(str(error)) from error
     if not args.loso:
         print(f"wrote {args.out}/sfmgnet.pt ({card['parameters']} parameters) and its card; "
               f"goal source {source}, best step {card['best_step']}, {card['seconds']:.0f} s")
@@ -119,10 +125,10 @@ def cmd_train_real(args: argparse.Namespace, command_error: type[Exception],
         print(f"wrote {args.json}")
 
 
-def _loso_baselines(args: argparse.Namespace, command_error: type[Exception]) -> list[Any]:
+def _loso_baselines(args: argparse.Namespace) -> list[Any]:
     """cv, cv3 and, where its weights are, the paper's synthetic-trained model."""
-    from sfmgnet.evaluate.network_predictor import network_predictors
     from sfmgnet.evaluate.predictors import baseline_predictors
+    from sfmgnet.evaluate.registry import network_predictors
 
     known = baseline_predictors()
     predictors = [known["cv"], known["cv3"]]
@@ -130,6 +136,6 @@ def _loso_baselines(args: argparse.Namespace, command_error: type[Exception]) ->
         try:
             synthetic = network_predictors(args.synthetic_model, prefix="sfmgnet-synthetic")
         except ValueError as error:
-            raise command_error(f"--synthetic-model: {error}") from error
+            raise CommandError(f"--synthetic-model: {error}") from error
         predictors.append(synthetic["sfmgnet-synthetic"])
     return predictors

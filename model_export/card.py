@@ -1,0 +1,112 @@
+"""The model card of an exported graph, built in one place: what the export writes beside the
+``.onnx`` (hashes, the input contract, training scenes and constants, the goal source, parity)
+and what the engine and ``GET /v1/model`` read back."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from model_export.onnx_export import OPSET, RolloutGraph, export_rollout
+from model_export.parity import compare, random_batches
+from sfmgnet.config import GoalConfig
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+from sfmgnet.engine import Engine, card_path_for, file_sha256, input_chunks
+from sfmgnet.engine_contract import contract_description
+from sfmgnet.evaluate.network_predictor import network_inputs
+from sfmgnet.evaluate.windows import WindowBatch
+from sfmgnet.nn.rollout import RolloutNetwork
+from sfmgnet.nn.weights import load_network, training_card
+
+
+@dataclass(frozen=True)
+class ParityCheck:
+    """What the export checks ONNX Runtime against torch on.
+
+    Attributes:
+        random_scenes: random scenes of varied shape; seed: their seed.
+        real: a real scene's name and every window of it, or None.
+    """
+
+    random_scenes: int = 1000
+    seed: int = 0
+    real: tuple[str, WindowBatch] | None = None
+
+
+def model_card(net: RolloutNetwork, onnx_path: Path, weights: Path, metadata: dict[str, Any],
+               training: dict[str, Any], evaluate_every: int, goal_source: str
+               ) -> dict[str, Any]:
+    """The card of the graph at ``onnx_path`` exported from ``weights`` (parity still empty).
+
+    Args:
+        metadata: what :func:`model_export.onnx_export.export_rollout` returned.
+        training: the weights' training card (``<weights>.train.json``; {} if none).
+    """
+    return {
+        "model": "sfmgnet",
+        "architecture": net.architecture,
+        "version": metadata["version"],
+        "onnx": onnx_path.name,
+        "onnx_sha256": file_sha256(onnx_path),
+        "weights": str(weights),
+        "weights_sha256": metadata["weights_sha256"],
+        "training_data_sha256": metadata["training_data_sha256"],
+        "opset": OPSET,
+        "nodes": metadata["nodes"],
+        "evaluate_every": evaluate_every,
+        "network_update_s": float(metadata["network_update_s"]),
+        "contract": contract_description(net.window_steps),
+        "training_scenes": training.get("training_scenes", []),
+        "training": ({name: {k: v for k, v in row.items() if k.endswith("mse")}
+                      for name, row in training.get("stages", {}).items()}
+                     if "stages" in training else training.get("validation", {})),
+        "constants": training.get("constants", {}),
+        "goal_source": goal_source,
+        "parity": {},
+    }
+
+
+def write_card(onnx_path: Path, card: dict[str, Any]) -> Path:
+    """Write ``card`` beside the graph (``<name>.json``); returns its path."""
+    path = card_path_for(onnx_path)
+    path.write_text(json.dumps(card, indent=2) + "\n")
+    return path
+
+
+def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
+                     goal_source: str | None = None, parity: ParityCheck | None = None
+                     ) -> tuple[dict[str, Any], Path]:
+    """Export ``weights`` to ``out``, write its card, check parity and record it in the card.
+
+    Args:
+        goal_source: the goal direction the card names (the service uses it) and the real
+            scene's parity is run with; default: the training card's.
+
+    Returns:
+        (card, card path). The caller decides what parity is good enough.
+
+    Raises:
+        ValueError: the weights cannot be exported (see ``export_rollout``).
+    """
+    parity = parity or ParityCheck()
+    training = training_card(weights)
+    goal_source = goal_source or training.get("goal_source", DEFAULT_GOAL_SOURCE)
+    metadata = export_rollout(weights, out, training, evaluate_every)
+    net = load_network(weights)
+    card = model_card(net, out, weights, metadata, training, evaluate_every, goal_source)
+    path = write_card(out, card)  # the engine reads it to load the graph
+    engine = Engine(out, warm_up=False)
+    graph = RolloutGraph(net, evaluate_every=evaluate_every)
+    results = {"random": compare(graph, engine, random_batches(
+        parity.random_scenes, parity.seed, window_steps=net.window_steps))}
+    if parity.real is not None:
+        name, windows = parity.real
+        inputs = network_inputs(windows, GoalConfig(), goal_source,
+                                window_steps=net.window_steps)
+        results[name] = {**compare(graph, engine, input_chunks(inputs, 256)),
+                         "windows": windows.n_windows}
+    card["parity"] = results
+    write_card(out, card)
+    return card, path

@@ -1,0 +1,63 @@
+"""What a snapshot must satisfy against its session, and what a session reports of itself
+(``GET /v1/sessions/{id}``): the rules both transports apply through the data plane."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from service import inference
+from service.problems import Problem, invalid
+from service.schemas import MAX_SPEED_MPS, SessionState, SnapshotRequest, TrackState
+from service.session_store import Session
+
+
+def session_state(session: Session) -> SessionState:
+    """What ``GET /v1/sessions/{id}`` reports of a session."""
+    ids = list(session.histories)
+    estimate = session.tracker.estimate(ids) if ids else None
+    tracks = []
+    for row, agent_id in enumerate(ids):
+        history = session.histories[agent_id]
+        assert estimate is not None
+        tracks.append(TrackState(
+            id=agent_id, observations=len(history), last_seen=history[-1][0],
+            goal=inference.goal_out(estimate, row),
+            hypotheses=[tuple(h) for h in estimate.hypotheses[row].tolist()],
+            probabilities=estimate.mode_probabilities[row].tolist()))
+    return SessionState(session_id=session.session_id, frame_id=session.frame_id,
+                        last_timestamp=session.last_timestamp, snapshots=session.snapshots,
+                        tracks=tracks)
+
+
+def refusal(session: Session, body: SnapshotRequest) -> tuple[list[str], np.ndarray]:
+    """Check ``body`` against the session's state, changing nothing: its agent ids and
+    positions, or a Problem (409 for a snapshot that does not follow the session, 422 for a
+    jump faster than ``MAX_SPEED_MPS``)."""
+    if body.frame_id != session.frame_id:
+        raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this session is "
+                      f"in frame {session.frame_id!r}",
+                      [{"field": "frame_id", "reason": "differs from the session's"}])
+    if session.last_timestamp is not None and not body.timestamp > session.last_timestamp:
+        raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not after the "
+                      f"session's last {session.last_timestamp}",
+                      [{"field": "timestamp", "reason": "not after the last"}])
+    if body.destinations and tuple(map(tuple, body.destinations)) != session.destinations:
+        raise Problem(409, "Destinations changed", "a session's destinations are fixed by its "
+                      "first snapshot; start a new session",
+                      [{"field": "destinations", "reason": "differ from the session's"}])
+    ids = [a.id for a in body.agents]
+    positions = np.array([a.position for a in body.agents], dtype=np.float64)
+    for i, agent_id in enumerate(ids):
+        if agent_id in session.histories:
+            t0, x0, y0 = session.histories[agent_id][-1]
+            speed = float(np.hypot(positions[i, 0] - x0, positions[i, 1] - y0)) / (
+                body.timestamp - t0)
+            if speed > MAX_SPEED_MPS:
+                raise invalid(f"agents[{i}].position", f"{speed:.3g} m/s since agent "
+                              f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
+    return ids, positions
+
+
+def session_not_found(session_id: str) -> Problem:
+    return Problem(404, "Session not found", f"no session {session_id!r} (it may have "
+                   "expired)")

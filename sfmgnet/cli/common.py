@@ -1,0 +1,60 @@
+"""What every subcommand shares: the user-facing error and the argument types."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DATA_ROOT_HELP = "OpenTraj-layout data root (default: $SFMGNET_DATA)"
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one line, exit status 1, no traceback."""
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def frame_range(text: str) -> tuple[int, int]:
+    try:
+        first, last = (int(part) for part in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected FIRST:LAST frame numbers, got {text!r}"
+                                         ) from None
+    if last < first:
+        raise argparse.ArgumentTypeError(f"last frame {last} is before first frame {first}")
+    return first, last
+
+
+def name_list(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return names
+
+
+def data_root_of(args: argparse.Namespace) -> Path:
+    from sfmgnet.data import resolve_data_root
+
+    try:
+        return resolve_data_root(args.data_root)
+    except FileNotFoundError as error:
+        raise CommandError(str(error)) from error

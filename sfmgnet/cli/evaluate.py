@@ -1,0 +1,195 @@
+"""``sfmgnet evaluate`` and ``goals-eval``: predictors and goal estimates on real and
+synthetic windows."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+from typing import Any
+
+from sfmgnet.cli.common import (
+    DATA_ROOT_HELP,
+    CommandError,
+    data_root_of,
+    name_list,
+)
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
+
+logger = logging.getLogger("sfmgnet")
+#: The flag of each parameter a predictor error names.
+PREDICTOR_FLAGS = {"names": "--predictors", "model": "--model",
+                   "synthetic_model": "--synthetic-model", "onnx_model": "--onnx-model"}
+
+
+def _synthetic_windows(args: argparse.Namespace) -> tuple[object, object]:
+    """Protocol windows of ``args.split`` of the crowd ``args.synthetic``, exact and with 5 cm
+    of position noise on the observed steps (the simulator's positions are exact; trackers
+    see noise)."""
+    from sfmgnet.evaluate.goals import synthetic_windows
+    from sfmgnet.evaluate.windows import with_position_noise
+    from sfmgnet.sim.crowd import SyntheticCrowd
+
+    try:
+        crowd = SyntheticCrowd.load(args.synthetic)
+    except (OSError, ValueError) as error:
+        raise CommandError(f"--synthetic: {error}") from error
+    windows = synthetic_windows(crowd.arrays(), crowd.runs_in(args.split), crowd.dt_s, 0.4)
+    return windows, with_position_noise(windows, 0.05, seed=0)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> None:
+    """Run predictors over real scenes under the 8/12 protocol and print the table."""
+    import json
+
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.harness import evaluate, format_collision_table, format_table
+    from sfmgnet.evaluate.registry import PredictorError, build_predictors
+    from sfmgnet.evaluate.windows import scene_windows
+
+    root = data_root_of(args)
+    teacher_forced = args.protocol == "teacher-forced"
+    try:
+        predictors, seen = build_predictors(args.predictors, args.protocol, args.goal_source,
+                                            args.model, args.synthetic_model, args.onnx_model)
+    except PredictorError as error:
+        raise CommandError(f"{PREDICTOR_FLAGS[error.parameter]}: {error}") from error
+    scenes, unavailable = {}, []
+    for name in [n for n in args.scenes if n != "none"]:
+        try:
+            scenes[name] = scene_windows(load_scene(root, name))
+        except SceneUnavailableError as error:
+            logger.warning("%s", error)
+            unavailable.append(name)
+    if args.synthetic is not None:
+        clean, noisy = _synthetic_windows(args)
+        scenes[f"synthetic-{args.split}"] = clean
+        scenes[f"synthetic-{args.split}+noise5cm"] = noisy
+    if not scenes:
+        wanted = [n for n in args.scenes if n != "none"]
+        raise CommandError(f"--scenes: none of {', '.join(wanted)} is available under {root}"
+                           if wanted else "nothing to evaluate: give --scenes and/or "
+                           "--synthetic")
+    results = evaluate(scenes, predictors)
+    results["unavailable"] = unavailable
+    results["protocol"]["name"] = args.protocol
+    results["seen_in_training"] = {name: [s for s in scenes if s in seen.get(name, [])]
+                                   for name in args.predictors}
+    if teacher_forced:
+        print("TEACHER-FORCED (the paper's protocol: every step is given the true velocity and "
+              "the true neighbours; not a forecast)")
+    print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
+    print(format_table(results))
+    print()
+    print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
+    print(format_collision_table(results))
+    if any(results["seen_in_training"].values()):
+        print("* seen in training: " + "; ".join(
+            f"{name} on {', '.join(found)}" for name, found in results["seen_in_training"].items()
+            if found) + " (not a forecast of an unseen scene)")
+    if unavailable:
+        print(f"unavailable under {root}: {', '.join(unavailable)}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def cmd_goals_eval(args: argparse.Namespace) -> None:
+    """Angular error of the goal direction e_α: the IMM against the last heading."""
+    import json
+
+    from sfmgnet.config import GoalConfig
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.goals import scene_goal_errors
+    from sfmgnet.evaluate.windows import scene_windows
+
+    config = GoalConfig()
+    results: dict[str, object] = {"scenes": {}, "config": config.to_dict(), "unavailable": []}
+    scenes = results["scenes"]
+    if args.scenes:
+        root = data_root_of(args)
+        for name in args.scenes:
+            try:
+                windows = scene_windows(load_scene(root, name))
+            except SceneUnavailableError as error:
+                logger.warning("%s", error)
+                results["unavailable"].append(name)
+                continue
+            scenes[name] = scene_goal_errors(windows, config)
+    if args.synthetic is not None:
+        clean, noisy = _synthetic_windows(args)
+        scenes["synthetic"] = scene_goal_errors(clean, config)
+        scenes["synthetic+noise5cm"] = scene_goal_errors(noisy, config)
+    if not scenes:
+        raise CommandError("nothing to evaluate: give --scenes and/or --synthetic")
+    print("angular error of e_alpha vs the direction to the position 4.8 s later [deg], "
+          "mean / median (windows)")
+    names = ["imm", "heading", "imm+destinations", "imm-without-social-forces"]
+    print("| scene | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for scene, row in scenes.items():
+        cells = [f"{row[n]['mean_deg']:.1f} / {row[n]['median_deg']:.1f} ({row[n]['windows']})"
+                 if n in row else "-" for n in names]
+        print(f"| {scene} | " + " | ".join(cells) + " |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+def register(commands: Any) -> None:
+    """Add this module's subcommands to ``commands`` (argparse subparsers)."""
+    evaluate = commands.add_parser(
+        "evaluate", help="evaluate predictors on real scenes (ETH/UCY)",
+        description="Every window of 8 observed and 12 predicted 0.4 s steps at which the "
+                    "target is annotated throughout; ADE/FDE over targets, near-collision "
+                    "rates over every pedestrian of each window.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    evaluate.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
+    evaluate.add_argument("--scenes", type=name_list, default=["eth", "zara01", "univ"],
+                          help="comma-separated scene names (eth, hotel, zara01, zara02, univ; "
+                               "'none' for only --synthetic)")
+    evaluate.add_argument("--predictors", type=name_list, default=["cv", "cv3", "sfmg"],
+                          help="comma-separated predictor names")
+    evaluate.add_argument("--synthetic", type=Path, default=None,
+                          help="also evaluate on a split of this synthetic crowd (clean, and "
+                               "with 5 cm position noise)")
+    evaluate.add_argument("--split", choices=("train", "dev", "test"), default="dev",
+                          help="split of --synthetic")
+    evaluate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
+                          help="SFMGNet weights for the sfmgnet* predictors")
+    evaluate.add_argument("--synthetic-model", type=Path,
+                          default=Path("models/sfmgnet-synthetic.pt"),
+                          help="the paper's synthetic-trained weights (sfmgnet-synthetic*)")
+    evaluate.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"),
+                          help="exported graph for the sfmgnet-onnx predictor")
+    evaluate.add_argument("--protocol", choices=("rollout", "teacher-forced"),
+                          default="rollout",
+                          help="rollout: predict from the observation alone; teacher-forced: "
+                               "the paper's protocol, which hands every predicted step the "
+                               "true velocity and neighbours (cv and sfmgnet* only)")
+    evaluate.add_argument("--goal-source", choices=GOAL_SOURCES, default=None,
+                          help="goal direction of the sfmgnet* predictors: the IMM's e_α, the "
+                               "last heading, or the mean heading of the last 3 steps "
+                               f"(default: each model's card, else {DEFAULT_GOAL_SOURCE})")
+    evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
+    evaluate.set_defaults(handler=cmd_evaluate)
+
+    goals = commands.add_parser(
+        "goals-eval", help="how well the IMM estimates the goal direction",
+        description="Angular error between e_alpha at the last observed step and the direction "
+                    "to the true position 12 steps (4.8 s) later, for the IMM (with and "
+                    "without the scene's destinations) and the last observed heading.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    goals.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
+    goals.add_argument("--scenes", type=name_list, default=["eth", "zara01", "univ"],
+                       help="comma-separated real scenes")
+    goals.add_argument("--synthetic", type=Path, default=None,
+                       help="also a synthetic crowd file (from `sfmgnet simulate`)")
+    goals.add_argument("--split", choices=("train", "dev", "test"), default="test",
+                       help="split of the synthetic crowd")
+    goals.add_argument("--json", type=Path, default=None, help="write the results here")
+    goals.set_defaults(handler=cmd_goals_eval)

@@ -1,0 +1,98 @@
+"""Every predictor by name, in one place: the baselines, the network families (the real-data
+model ``sfmgnet`` and the paper's ``sfmgnet-synthetic``, each with its ablations), the exported
+graph (``sfmgnet-onnx``), under the honest rollout or the paper's teacher-forced protocol."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor, SFMGNetPredictor
+from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
+from sfmgnet.evaluate.teacher_forced import TeacherForcedConstantVelocity, TeacherForcedSFMGNet
+from sfmgnet.nn.weights import load_network, training_card, training_scenes
+
+#: Default location of the shipped weights: the real-data model, and the paper's
+#: synthetic-trained model kept as a labelled baseline.
+DEFAULT_MODEL = Path("models/sfmgnet.pt")
+DEFAULT_SYNTHETIC_MODEL = Path("models/sfmgnet-synthetic.pt")
+#: Predictor name suffix → module mask (Table 2's ablations; "" is the full model).
+ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"}
+#: The forces-off ablation, named on request (``sfmgnet-kinematic``); not in Table 2.
+KINEMATIC_SUFFIX = "-kinematic"
+#: Every predictor name suffix a network family has → its module mask.
+ALL_SUFFIXES = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
+DEFAULT_ONNX_MODEL = Path("models/sfmgnet.onnx")
+#: The protocols: "rollout" (predict from the observation alone) and the paper's
+#: "teacher-forced" (every step handed the true velocity and neighbours).
+PROTOCOLS = ("rollout", "teacher-forced")
+
+
+class PredictorError(ValueError):
+    """A predictor could not be built: ``parameter`` names the input at fault (``names``,
+    ``model``, ``synthetic_model`` or ``onnx_model``)."""
+
+    def __init__(self, parameter: str, message: str) -> None:
+        super().__init__(message)
+        self.parameter = parameter
+
+
+def network_predictors(model: Path, goal_source: str | None = None,
+                       teacher_forced: bool = False, prefix: str = "sfmgnet"
+                       ) -> dict[str, SFMGNetPredictor]:
+    """``prefix`` and its ablations ``prefix``-att, -abr, -abrpr, -kinematic, all from the
+    weights at ``model``, as honest rollouts or (``teacher_forced``) under the paper's
+    protocol; ``goal_source`` None: the one the model's card names (chosen on validation),
+    else ``contract.DEFAULT_GOAL_SOURCE``."""
+    goal_source = goal_source or training_card(model).get("goal_source", DEFAULT_GOAL_SOURCE)
+    net = load_network(model)
+    if teacher_forced and net.architecture != "synthetic":
+        raise ValueError(f"{model}: the teacher-forced protocol is the paper's, defined for "
+                         "its synthetic-trained model only")
+    kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
+    return {prefix + suffix: kind(net, prefix + suffix, ablation, goal_source=goal_source)
+            for suffix, ablation in ALL_SUFFIXES.items()}
+
+
+def build_predictors(names: Sequence[str], protocol: str = "rollout",
+                     goal_source: str | None = None, model: Path = DEFAULT_MODEL,
+                     synthetic_model: Path = DEFAULT_SYNTHETIC_MODEL,
+                     onnx_model: Path = DEFAULT_ONNX_MODEL
+                     ) -> tuple[list[Predictor], dict[str, list[str]]]:
+    """The predictors ``names``, in order, and the real scenes each was trained on.
+
+    Raises:
+        PredictorError: an unknown name (for ``protocol``), or weights that do not load.
+    """
+    teacher_forced = protocol == "teacher-forced"
+    known: dict[str, Predictor] = (
+        {"cv": TeacherForcedConstantVelocity()} if teacher_forced else dict(baseline_predictors()))
+    families = {"sfmgnet": ("model", model), "sfmgnet-synthetic": ("synthetic_model",
+                                                                    synthetic_model)}
+    family_of = {prefix + suffix: prefix for prefix in families for suffix in ALL_SUFFIXES}
+    seen: dict[str, list[str]] = {}
+    for prefix in dict.fromkeys(family_of[n] for n in names if n in family_of):
+        parameter, path = families[prefix]
+        try:
+            known.update(network_predictors(path, goal_source, teacher_forced, prefix))
+        except (FileNotFoundError, ValueError) as error:
+            raise PredictorError(parameter, str(error)) from error
+        for suffix in ALL_SUFFIXES:
+            seen[prefix + suffix] = training_scenes(path)
+    if "sfmgnet-onnx" in names and not teacher_forced:
+        from sfmgnet.engine import Engine
+
+        try:
+            engine = Engine(onnx_model, threads=2, warm_up=False)
+        except (FileNotFoundError, ValueError) as error:
+            raise PredictorError("onnx_model", str(error)) from error
+        known["sfmgnet-onnx"] = SFMGNetONNXPredictor(
+            engine, goal_source=goal_source or engine.card.get("goal_source",
+                                                               DEFAULT_GOAL_SOURCE))
+        seen["sfmgnet-onnx"] = list(engine.card.get("training_scenes", []))
+    if unknown := [name for name in names if name not in known]:
+        every = [*known, *(n for n in [*family_of, "sfmgnet-onnx"] if n not in known)]
+        raise PredictorError("names", f"unknown {', '.join(unknown)} under the {protocol} "
+                             f"protocol; known: {', '.join(every)}")
+    return [known[name] for name in names], seen
