@@ -9,12 +9,15 @@ from fastapi import Depends, Request
 from service.auth import ApiKeys
 from service.prediction_service import PredictionService
 
+# Both are ``async def`` although they await nothing: FastAPI runs a plain ``def`` dependency
+# in its thread pool, two thread hops per request (0.4 ms of a 20-agent snapshot, measured).
 
-def prediction_service(request: Request) -> PredictionService:
+
+async def prediction_service(request: Request) -> PredictionService:
     return request.app.state.service
 
 
-def caller(request: Request) -> str:
+async def caller(request: Request) -> str:
     """The caller's owner identity (service/auth.py); 401 without a valid key."""
     keys: ApiKeys = request.app.state.api_keys
     return keys.owner(request.headers.get("authorization"))

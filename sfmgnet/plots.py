@@ -97,8 +97,8 @@ def plot_scene(recording: Recording, first_frame: int, last_frame: int, out: str
     tracks = recording.tracks
     chosen = (tracks.frame >= first_frame) & (tracks.frame <= last_frame)
     if not chosen.any():
-        raise ValueError(f"--frames: no annotation of {recording.name} between frames "
-                         f"{first_frame} and {last_frame} (its frames span "
+        raise ValueError(f"first_frame, last_frame: no annotation of {recording.name} between "
+                         f"frames {first_frame} and {last_frame} (its frames span "
                          f"{tracks.frame.min()}..{tracks.frame.max()})")
     on_image = recording.homography is not None and recording.reference_image is not None
     image = plt.imread(recording.reference_image) if on_image else None
@@ -184,7 +184,7 @@ def plot_case(windows: WindowBatch, scene_index: int, ids: list[int], focus_id: 
     s = scene_index
     slots = {int(a): k for k, a in enumerate(windows.agent_id[s]) if windows.agent_mask[s, k]}
     if focus_id not in slots:
-        raise ValueError(f"--focus: pedestrian {focus_id} is not in the chosen scene "
+        raise ValueError(f"focus_id: pedestrian {focus_id} is not in the chosen scene "
                          f"(it has {sorted(slots)})")
     shown = [i for i in ids if i in slots]
     out_trajectories, out_forces = Path(out_trajectories), Path(out_forces)

@@ -57,4 +57,16 @@ def data_root_of(args: argparse.Namespace) -> Path:
     try:
         return resolve_data_root(args.data_root)
     except FileNotFoundError as error:
-        raise CommandError(str(error)) from error
+        if args.data_root is None and "none given" in str(error):
+            raise CommandError("no data root: pass --data-root DIR or set SFMGNET_DATA"
+                               ) from error
+        raise CommandError(with_flags(str(error), {"data_root": "--data-root"})) from error
+
+
+def with_flags(message: str, flags: dict[str, str]) -> str:
+    """A library error (which names the parameter at fault first, ``name: reason``) in terms
+    of the command's flags."""
+    for parameter, flag in flags.items():
+        if message.startswith(parameter + ":"):
+            return flag + message[len(parameter):]
+    return message

@@ -12,6 +12,7 @@ from sfmgnet.cli.common import (
     CommandError,
     data_root_of,
     frame_range,
+    with_flags,
 )
 
 logger = logging.getLogger("sfmgnet")
@@ -49,7 +50,7 @@ def cmd_plot_case(args: argparse.Namespace) -> None:
         figures = plot_case(batch, 0, args.ids, args.focus, predictor.predict(batch),
                             SFMGBaseline().predict(batch), args.out, args.out_forces)
     except ValueError as error:
-        raise CommandError(str(error)) from error
+        raise CommandError(with_flags(str(error), {"focus_id": "--focus"})) from error
     print(f"scene observed from frame {batch.start_frame[0]}; wrote {figures[0]} and "
           f"{figures[1]}")
 
@@ -95,7 +96,8 @@ def cmd_plot_scene(args: argparse.Namespace) -> None:
         first, last = args.frames
         out = plot_scene(recording, first, last, args.out)
     except (SceneUnavailableError, KeyError, ValueError) as error:
-        raise CommandError(str(error).strip("'\"")) from error
+        raise CommandError(with_flags(str(error).strip("'\""),
+                                      {"first_frame, last_frame": "--frames"})) from error
     print(f"wrote {out}")
 
 

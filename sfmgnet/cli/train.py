@@ -16,6 +16,7 @@ from sfmgnet.cli.common import (
     non_negative_float,
     positive_float,
     positive_int,
+    with_flags,
 )
 from sfmgnet.cli.train_real import add_real_arguments, cmd_train_real
 
@@ -59,7 +60,7 @@ def cmd_train(args: argparse.Namespace) -> None:
     try:
         card = train_model(args.data, args.out, config, checkpoint, progress, args.init)
     except ValueError as error:
-        raise CommandError(str(error)) from error
+        raise CommandError(with_flags(str(error), {"init": "--init"})) from error
     print(f"wrote {args.out}/sfmgnet.pt ({card['parameters']} parameters) and its card")
     print("| module | epochs | dev MSE | test MSE | paper's test MSE |")
     print("|---|---|---|---|---|")

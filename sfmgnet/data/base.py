@@ -93,9 +93,9 @@ def resolve_data_root(data_root: str | os.PathLike[str] | None) -> Path:
     or the folder does not exist."""
     chosen = data_root if data_root is not None else os.environ.get(DATA_ROOT_ENV)
     if not chosen:
-        raise FileNotFoundError(f"no data root: pass --data-root DIR or set {DATA_ROOT_ENV}")
+        raise FileNotFoundError(f"data_root: none given and {DATA_ROOT_ENV} is not set")
     root = Path(chosen)
     if not root.is_dir():
-        source = "--data-root" if data_root is not None else DATA_ROOT_ENV
+        source = "data_root" if data_root is not None else DATA_ROOT_ENV
         raise FileNotFoundError(f"{source}: data root {root} is not a directory")
     return root

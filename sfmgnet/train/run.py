@@ -61,7 +61,7 @@ def train_model(data: Path, out: Path, config: TrainConfig, checkpoint: Path | N
                 if key.split(".")[0] not in config.stages}
         missing, unexpected = net.load_state_dict(kept, strict=False)
         if unexpected or any(key.split(".")[0] not in config.stages for key in missing):
-            raise ValueError(f"--init: {init} does not match SFMGNet outside the stages "
+            raise ValueError(f"init: {init} does not match SFMGNet outside the stages "
                              f"trained again (missing {missing}, unexpected {unexpected})")
     results = train_staged(net, train, dev, config, checkpoint, progress)
     for result in results:

@@ -352,3 +352,20 @@ def test_every_route_parses_with_orjson_and_a_405_names_every_method(client):
     broken = client.post("/v1/batch", content=b"\xef\x59\x01",
                          headers={"content-type": "application/json"})
     assert broken.status_code == 422 and broken.json()["errors"][0]["field"] == "body"
+
+
+def test_route_dependencies_run_on_the_event_loop():
+    """A plain ``def`` dependency runs in FastAPI's thread pool: two thread hops per request
+    (0.4 ms of a 20-agent snapshot when the routers first moved). Every one is async."""
+    import inspect
+
+    from service.routes import operations, prediction, sessions
+
+    def calls(dependant):
+        for dependency in dependant.dependencies:
+            yield dependency.call
+            yield from calls(dependency)
+
+    found = [call for m in (operations, prediction, sessions) for route in m.router.routes
+             for call in calls(route.dependant)]
+    assert found and all(inspect.iscoroutinefunction(call) for call in found), found
