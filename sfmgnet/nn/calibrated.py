@@ -6,9 +6,11 @@ worse than constant velocity on real scenes: its goal module relaxes every walke
 which real walkers do not feel at that strength. This model keeps the physics and the four
 named forces but is structured so that real data calibrates it from a kinematic floor:
 
-- the rollout starts from :class:`~sfmgnet.nn.kinematics.TrackKinematics`' estimate of each
-  walker's position and velocity from the whole observed track (2.8 s), and with every force
-  at zero it is constant velocity from that estimate;
+- the rollout starts from :class:`~sfmgnet.nn.kinematics.NoiseAdaptiveKinematics`' estimate
+  of each walker's position and velocity from the whole observed track (2.8 s): a Kalman
+  filter whose noise ratio is measured from the scene's own tracks, so a noisily annotated
+  recording is smoothed and a smoothly annotated one is not; with every force at zero the
+  rollout is constant velocity from that estimate;
 - goal (Eq. 2): f⁰ = (v⁰ e_α − v) / τ with v the rollout's own velocity, v⁰ the estimated
   desired speed and τ learned (initially 5 s, so the force starts weak);
 - obstacle, pedestrian and group: the synthetic-trained net2, net3 and net4 (Eqs. 12–14), each
@@ -38,7 +40,7 @@ from torch import Tensor, nn
 
 from sfmgnet.config import SFMGParams
 from sfmgnet.nn.features import AgentFeatures
-from sfmgnet.nn.kinematics import TRACK_WINDOW_STEPS, TrackKinematics
+from sfmgnet.nn.kinematics import TRACK_WINDOW_STEPS, NoiseAdaptiveKinematics
 from sfmgnet.nn.modules import MODULES, SFMGNet, softplus
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import RolloutStart
@@ -72,13 +74,14 @@ class CalibratedSFMGNet(nn.Module):
     def __init__(self, synthetic: SFMGNet | None = None) -> None:
         super().__init__()
         synthetic = synthetic if synthetic is not None else SFMGNet()
-        self.kinematics = TrackKinematics()
+        self.kinematics = NoiseAdaptiveKinematics()
         self.obstacle = synthetic.obstacle
         self.pedestrian = synthetic.pedestrian
         self.group = synthetic.group
-        self.goal_rate = nn.Parameter(torch.tensor(_softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
+        # 1-element, not 0-dim: the ONNX exporter computes 0-dim arithmetic in float32.
+        self.goal_rate = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
         self.strength = nn.Parameter(torch.full((3,), _softplus_inverse(INITIAL_STRENGTH)))
-        self.clamp_margin = nn.Parameter(torch.tensor(_softplus_inverse(INITIAL_CLAMP_MARGIN)))
+        self.clamp_margin = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_CLAMP_MARGIN)))
         #: 1/0 per force (goal, obstacle, pedestrian, group): what validation kept.
         self.register_buffer("force_enabled", torch.ones(len(MODULES)))
 
@@ -92,6 +95,7 @@ class CalibratedSFMGNet(nn.Module):
             **{f"{name}_strength": float(s) for name, s in zip(MODULES[1:], strength,
                                                                strict=True)},
             "max_speed_factor": float(1.0 + softplus(self.clamp_margin.detach())),
+            **self.kinematics.constants(),
         }
 
     def radial_obstacle(self, f: AgentFeatures) -> Tensor:

@@ -5,40 +5,60 @@ constant velocity from it: a kinematic extrapolation is the floor the forces bui
 
 The track is the window's positions every 0.4 s (the annotation step), eight of them: the
 2.8 s the protocol observes. Some recordings are annotated noisily (there an average over many
-displacements wins), others smoothly (there the last displacement wins), and many people stand
-or shuffle. A small network reads statistics of the track itself, which tell these apart, and
-outputs
+displacements wins), others smoothly (there the last displacement wins). Which one a scene is
+shows in its tracks' second differences Δd_k = p_(k+2) − 2 p_(k+1) + p_k: white position noise
+of variance σ² makes neighbouring ones anti-correlated (E[Δd_k·Δd_(k+1)] = −4σ² per axis,
+E[|Δd_k|²] = 6σ² + q, with q the variance of the true velocity changes), while a smooth real
+manoeuvre makes them positively correlated. So the estimate is a Kalman filter of the
+constant-velocity model (position noise σ², velocity random walk q per 0.4 s step) whose noise
+ratio λ = σ²/q is measured from the scene itself:
 
-- softmax weights w_k over the seven displacements d_k: v̂ = g Σ_k w_k d_k / 0.4 s, with a speed
-  gain g ∈ (0, 2) (g → 0 keeps a shuffling walker in place);
-- a correction of the start position, p̂ = p_7 + Σ_k u_k (p_k − p_7) (a smoother's estimate of
-  where the walker is, rather than the last noisy annotation);
-- the desired speed as a factor of |v̂|, v⁰ = q |v̂|, q ∈ (0, 2).
+- ρ = mean(Δd_k·Δd_(k+1)) / mean(|Δd_k|²), pooled over every agent of the scene (one track's
+  six second differences are too few), and λ̂ = max(−ρ, 0)/4 / (1 + 3ρ/2), the moment estimate
+  under white velocity changes; ρ ≥ 0 (a smooth scene) gives λ̂ = 0, the last displacement;
+- λ = min(κ λ̂ + λ₀, λ_max) with κ and λ₀ learned: real velocity changes are themselves
+  correlated, which biases λ̂ low by a factor that the training scenes calibrate;
+- the filter, started exactly from the first two annotations, gives the position p̂ and the
+  velocity v̂ at "now"; the desired speed is v⁰ = q_v |v̂| with a learned factor q_v ∈ (0, 2).
 
-Everything is a function of rotation-invariant statistics times the track's own vectors, so the
-estimate rotates and mirrors with the track, and it is torch only (ONNX-exportable: no Python
-branching on values). Initialised to cv3's estimate (the mean of the last three displacements,
-g = q = 1, u = 0).
+A scene with no usable second differences (everyone padded, still or exactly straight) gets
+λ = λ₀.
+Everything is dot products of the track's own vectors, so the estimate rotates and mirrors with
+the scene, and it is torch only (ONNX-exportable: no Python branching on values). Padded agents
+(zero windows) and the constant-velocity extrapolation before a short track's first
+annotation add nothing to the pooled sums.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import math
+from typing import Final, NamedTuple
 
 import torch
 from torch import Tensor, nn
 
-from sfmgnet.contract import ANNOTATION_STEP_S, SIM_STEPS_PER_ANNOTATION
+from sfmgnet.contract import ANNOTATION_STEP_S, OBSERVED_STEPS, SIM_STEPS_PER_ANNOTATION
+from sfmgnet.nn.modules import softplus
 
 #: Observed annotations the estimate reads (the protocol's 8 observed steps, 2.8 s).
-TRACK_ANNOTATIONS = 8
+TRACK_ANNOTATIONS: Final = OBSERVED_STEPS
 #: Window length at 0.1 s that covers them: 7 × 4 + 1 = 29 positions (2.8 s).
-TRACK_WINDOW_STEPS = (TRACK_ANNOTATIONS - 1) * SIM_STEPS_PER_ANNOTATION + 1
-#: Number of track statistics the estimate reads.
-N_STATISTICS = 6
-#: Length scale that keeps the ratios finite for a walker standing still [m per 0.4 s step]
-#: (2 cm: below the annotation noise of these recordings).
-_STEP_FLOOR_M = 0.02
+TRACK_WINDOW_STEPS: Final = (TRACK_ANNOTATIONS - 1) * SIM_STEPS_PER_ANNOTATION + 1
+#: Initial calibration of the measured noise ratio: κ (dimensionless).
+INITIAL_NOISE_GAIN: Final = 6.0
+#: Initial floor of the noise ratio λ₀ (dimensionless: σ² over q).
+INITIAL_NOISE_FLOOR: Final = 0.01
+#: The largest noise ratio the filter uses (λ = 50 is a near least-squares line over 2.8 s).
+MAX_NOISE_RATIO: Final = 50.0
+#: Lag-1 products per lag-0 term of one track's six second differences.
+_LAG_TERMS: Final = (TRACK_ANNOTATIONS - 2) / (TRACK_ANNOTATIONS - 3)
+#: Keeps 1 + 3ρ/2 positive as ρ approaches −2/3 (pure noise).
+_RATIO_EPS: Final = 1e-3
+#: Added to a scene's Σ|Δd_k|² [m²]: second differences far below a centimetre carry no
+#: information (a scene of exact straight tracks has ρ ≈ 0, not a ratio of rounding errors,
+#: which differ between torch and ONNX Runtime), and a scene of real walkers sums to 10⁻² m²
+#: or more.
+SECOND_DIFFERENCE_FLOOR_M2: Final = 1e-4
 
 
 class Kinematics(NamedTuple):
@@ -68,68 +88,85 @@ def annotated_track(window: Tensor) -> Tensor:
     return window[:, :, n - TRACK_WINDOW_STEPS::SIM_STEPS_PER_ANNOTATION]
 
 
-def track_statistics(track: Tensor) -> Tensor:
-    """(S, A, 6) rotation-invariant statistics of each 0.4 s track (S, A, 8, 2) [m]:
+def second_difference_correlation(track: Tensor) -> Tensor:
+    """(S,) ρ: lag-1 over lag-0 mean products of the second differences of every track of a
+    scene (S, A, 8, 2) [m], pooled over its agents; about 0 where they are all far below a
+    centimetre (``SECOND_DIFFERENCE_FLOOR_M2``)."""
+    d = track[:, :, 1:] - track[:, :, :-1]
+    dd = d[:, :, 1:] - d[:, :, :-1]  # (S, A, 6, 2)
+    lag0 = (dd * dd).sum(dim=(1, 2, 3))
+    lag1 = (dd[:, :, 1:] * dd[:, :, :-1]).sum(dim=(1, 2, 3))
+    return _LAG_TERMS * lag1 / (lag0 + SECOND_DIFFERENCE_FLOOR_M2)
 
-    0. mean step speed  mean|d| / 0.4 s [m/s];
-    1. roughness        mean|Δd| / (mean|d| + ε): noise or manoeuvres relative to motion;
-    2. straightness     |Σ d| / (Σ|d| + ε) ∈ [0, 1];
-    3. recent ratio     |d_6| / (mean|d| + ε): the last step against the mean;
-    4. noise signature  Σ Δd_k·Δd_(k+1) / (Σ|Δd_k|² + ε²): about −½ for white position noise,
-       ≥ 0 for a real turn or speed change;
-    5. recent mean      |d_4 + d_5 + d_6| / 3 / (mean|d| + ε): the last 1.2 s's speed against
-       the whole track's (below 1 for a walker slowing down).
+
+def measured_noise_ratio(correlation: Tensor) -> Tensor:
+    """λ̂ = σ²/q from ρ under white velocity changes: max(−ρ, 0)/4 / (1 + 3ρ/2), 0 for ρ ≥ 0."""
+    noise = torch.clamp(-correlation, min=0.0) / 4.0
+    motion = torch.clamp(1.0 + 1.5 * correlation, min=_RATIO_EPS)
+    return noise / motion
+
+
+def kalman_estimate(track: Tensor, noise_ratio: Tensor) -> tuple[Tensor, Tensor]:
+    """Filtered position [m] and displacement per 0.4 s step [m] at the last annotation.
+
+    The constant-velocity model x_(k+1) = x_k + v_k, v_(k+1) = v_k + w_k (var w = 1 per
+    axis), observed as p_k = x_k + n_k (var n = λ), started exactly from p_0 and p_1.
+
+    Args:
+        track: (S, A, 8, 2) [m]; noise_ratio: (S,) λ ≥ 0.
+
+    Returns:
+        (p̂ (S, A, 2), v̂ (S, A, 2)).
     """
-    d = track[:, :, 1:] - track[:, :, :-1]  # (S, A, 7, 2) displacements
-    dd = d[:, :, 1:] - d[:, :, :-1]  # (S, A, 6, 2) second differences
-    step = torch.linalg.vector_norm(d, dim=-1)  # (S, A, 7)
-    mean_step = step.mean(dim=-1)
-    scale = mean_step + _STEP_FLOOR_M
-    roughness = torch.linalg.vector_norm(dd, dim=-1).mean(dim=-1) / scale
-    straightness = torch.linalg.vector_norm(d.sum(dim=2), dim=-1) / (step.sum(dim=-1)
-                                                                      + _STEP_FLOOR_M)
-    recent = step[:, :, -1] / scale
-    lagged = (dd[:, :, 1:] * dd[:, :, :-1]).sum(dim=(-1, -2))
-    energy = (dd * dd).sum(dim=(-1, -2))
-    signature = lagged / (energy + _STEP_FLOOR_M**2)
-    recent_mean = torch.linalg.vector_norm(d[:, :, -3:].sum(dim=2), dim=-1) / 3.0 / scale
-    return torch.stack([mean_step / ANNOTATION_STEP_S, roughness, straightness, recent,
-                        signature, recent_mean], dim=-1)
+    r = noise_ratio[:, None, None]  # (S, 1, 1): one ratio per scene, both axes
+    x = track[:, :, 1]
+    v = track[:, :, 1] - track[:, :, 0]
+    p00, p01, p11 = r, r, 2.0 * r + 1.0
+    for k in range(2, track.shape[2]):
+        x = x + v
+        p00, p01, p11 = p00 + 2.0 * p01 + p11, p01 + p11, p11 + 1.0
+        innovation = track[:, :, k] - x
+        gain_x, gain_v = p00 / (p00 + r), p01 / (p00 + r)
+        x = x + gain_x * innovation
+        v = v + gain_v * innovation
+        p00, p01, p11 = (1.0 - gain_x) * p00, (1.0 - gain_x) * p01, p11 - gain_v * p01
+    return x, v
 
 
-class TrackKinematics(nn.Module):
-    """The estimator: statistics → tanh hidden layer → displacement weights, start-position
-    weights, speed gain and desired-speed factor (see the module docstring)."""
+def _softplus_inverse(value: float) -> float:
+    return math.log(math.expm1(value))
 
-    def __init__(self, hidden: int = 16) -> None:
+
+class NoiseAdaptiveKinematics(nn.Module):
+    """The estimator (see the module docstring): κ = softplus, λ₀ = softplus, q_v = 2 σ of
+    three learned scalars, initially κ = 6, λ₀ = 0.01, q_v = 1. Each is a 1-element tensor,
+    not a 0-dim one: the ONNX exporter computes arithmetic on 0-dim tensors in float32."""
+
+    def __init__(self) -> None:
         super().__init__()
-        n_steps = TRACK_ANNOTATIONS - 1  # displacements of the track
-        self.hidden = nn.Linear(N_STATISTICS, hidden)
-        # Heads start at zero weight, so the initial estimate is the biases' alone: cv3.
-        self.velocity_logits = nn.Linear(hidden, n_steps)
-        self.position_weights = nn.Linear(hidden, n_steps)
-        self.gains = nn.Linear(hidden, 2)
-        for head in (self.velocity_logits, self.position_weights, self.gains):
-            nn.init.zeros_(head.weight)
-            nn.init.zeros_(head.bias)
-        with torch.no_grad():
-            # log-weights: the last three displacements equal, the others e⁻⁶ of them.
-            self.velocity_logits.bias[:-3] = -6.0
+        self.noise_gain = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_NOISE_GAIN)))
+        self.noise_floor = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_NOISE_FLOOR)))
+        self.desired_speed_factor = nn.Parameter(torch.zeros(1))
+
+    def noise_ratio(self, track: Tensor) -> Tensor:
+        """(S,) λ the filter uses for each scene of tracks (S, A, 8, 2) [m]."""
+        measured = measured_noise_ratio(second_difference_correlation(track))
+        ratio = (softplus(self.noise_gain) * measured
+                 + softplus(self.noise_floor))
+        return torch.clamp(ratio, max=MAX_NOISE_RATIO)
+
+    def constants(self) -> dict[str, float]:
+        """The learned constants of the estimate."""
+        return {"noise_gain": float(softplus(self.noise_gain.detach())),
+                "noise_floor": float(softplus(self.noise_floor.detach())),
+                "desired_speed_factor": float(2.0 * torch.sigmoid(
+                    self.desired_speed_factor.detach()))}
 
     def forward(self, window: Tensor) -> Kinematics:
         """The estimate from each agent's window (S, A, n ≥ 29, 2) at 0.1 s [m]."""
         track = annotated_track(window)
-        statistics = track_statistics(track)
-        h = torch.tanh(self.hidden(statistics))
-        d = track[:, :, 1:] - track[:, :, :-1]  # (S, A, 7, 2)
-        weights = torch.softmax(self.velocity_logits(h), dim=-1)  # (S, A, 7), sum 1
-        gains = 2.0 * torch.sigmoid(self.gains(h))  # (S, A, 2) in (0, 2), 1 at init
-        # v̂ = g Σ_k w_k d_k / 0.4 s
-        velocity = (gains[..., :1] * (weights.unsqueeze(-1) * d).sum(dim=2)) / ANNOTATION_STEP_S
-        # p̂ = p_7 + Σ_k u_k (p_k − p_7), k = 0..6
-        now = track[:, :, -1]
-        u = self.position_weights(h)  # (S, A, 7)
-        position = now + (u.unsqueeze(-1) * (track[:, :, :-1] - now.unsqueeze(2))).sum(dim=2)
-        # v⁰ = q |v̂|
-        desired_speed = gains[..., 1] * torch.linalg.vector_norm(velocity, dim=-1)
+        position, step = kalman_estimate(track, self.noise_ratio(track))
+        velocity = step / ANNOTATION_STEP_S
+        desired_speed = (2.0 * torch.sigmoid(self.desired_speed_factor)
+                         * torch.linalg.vector_norm(velocity, dim=-1))
         return Kinematics(position, velocity, desired_speed)

@@ -28,13 +28,14 @@ import torch
 from torch import Tensor, nn
 
 from sfmgnet.config import SFMGParams
+from sfmgnet.contract import MODULE_NAMES
 from sfmgnet.nn.features import NEIGHBOUR_SLOTS, WINDOW_STEPS, AgentFeatures
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import RolloutStart
 
 #: Module order on the module-mask and force axes: goal (net1), obstacle (net2),
 #: pedestrian (net3), group (net4).
-MODULES: Final = ("goal", "obstacle", "pedestrian", "group")
+MODULES: Final = MODULE_NAMES
 
 #: Module masks of the ablations of Table 2, and "kinematic", every force off (the real-data
 #: model's floor: constant velocity from its estimate).
@@ -61,8 +62,10 @@ def sigmoid(x: Tensor) -> Tensor:
 
 def softplus(x: Tensor) -> Tensor:
     """log(1 + eˣ), written out: ONNX Runtime has no double Softplus kernel, and the exported
-    graph runs in double (the rates it is used for stay far below exp's overflow)."""
-    return torch.log(1.0 + torch.exp(x))
+    graph runs in double (the rates it is used for stay far below exp's overflow). The 1 is a
+    tensor of x's own dtype: with a Python 1.0 the exporter computed the sum of a 0-dim
+    parameter in float32 (a Cast in the graph, 1e-7 of every learned constant)."""
+    return torch.log(torch.exp(x) + torch.ones_like(x))
 
 
 class GoalModule(nn.Module):

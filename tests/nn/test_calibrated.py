@@ -5,16 +5,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 import torch
 
 from model_export.onnx_export import example_inputs
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.kinematics import (
     TRACK_WINDOW_STEPS,
-    TrackKinematics,
+    NoiseAdaptiveKinematics,
     annotated_track,
-    track_statistics,
+    kalman_estimate,
+    measured_noise_ratio,
+    second_difference_correlation,
 )
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.nn.rollout import network_rollout
@@ -67,14 +68,68 @@ def test_the_four_forces_add_up_to_the_total_exactly():
         forces[..., :4, :].sum(dim=-2), forces[..., 4, :], atol=1e-12, rtol=0)
 
 
-def test_initial_estimate_is_cv3():
+def walkers(n_scenes: int, n_agents: int, noise_m: float, seed: int = 0) -> torch.Tensor:
+    """(S, A, 8, 2) tracks every 0.4 s: walkers at 0.5–1.5 m/s turning smoothly, plus white
+    position noise of std ``noise_m`` [m]."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(8) * 0.4
+    speed = rng.uniform(0.5, 1.5, (n_scenes, n_agents, 1))
+    heading = rng.uniform(-math.pi, math.pi, (n_scenes, n_agents, 1)) + 0.1 * t
+    arc = np.cumsum(np.concatenate([np.zeros((n_scenes, n_agents, 1)),
+                                    np.repeat(speed * 0.4, 7, axis=-1)], axis=-1), axis=-1)
+    track = np.stack([arc * np.cos(heading), arc * np.sin(heading)], axis=-1)
+    return torch.from_numpy(track + rng.normal(0.0, noise_m, track.shape))
+
+
+def test_a_smoothly_annotated_scene_gets_the_last_displacement():
+    track = walkers(2, 10, noise_m=0.0)
+    assert (second_difference_correlation(track) > 0).all()  # smooth turns: positive
+    ratio = measured_noise_ratio(second_difference_correlation(track))
+    assert torch.equal(ratio, torch.zeros(2, dtype=DTYPE))
+    position, step = kalman_estimate(track, ratio)
+    assert torch.allclose(position, track[:, :, -1], atol=1e-12)
+    assert torch.allclose(step, track[:, :, -1] - track[:, :, -2], atol=1e-12)
+
+
+def test_a_noisily_annotated_scene_is_smoothed_and_beats_the_last_displacement():
+    clean, noisy = walkers(4, 12, noise_m=0.0, seed=1), walkers(4, 12, noise_m=0.08, seed=1)
+    correlation = second_difference_correlation(noisy)
+    assert (correlation < -0.4).all()  # −2/3 for pure white noise
+    estimator = NoiseAdaptiveKinematics().to(DTYPE)
+    ratio = estimator.noise_ratio(noisy)
+    assert (ratio > 1.0).all()
+    _, step = kalman_estimate(noisy, ratio)
+    truth = clean[:, :, -1] - clean[:, :, -2]
+    last = noisy[:, :, -1] - noisy[:, :, -2]
+    assert (step - truth).norm(dim=-1).mean() < 0.7 * (last - truth).norm(dim=-1).mean()
+
+
+def test_a_standing_person_in_a_noisy_scene_stays_nearly_put():
+    track = walkers(1, 8, noise_m=0.08, seed=2)
+    track[0, 0] = torch.from_numpy(np.random.default_rng(3).normal(0.0, 0.08, (8, 2)))
+    estimate = NoiseAdaptiveKinematics().to(DTYPE)(
+        torch.repeat_interleave(track, 4, dim=2)[:, :, 3:])  # 29 positions, every 4th = track
+    assert float(estimate.velocity[0, 0].detach().norm()) < 0.15  # m/s; cv's: ~0.3
+    assert float(estimate.velocity[0, 1:].detach().norm(dim=-1).min()) > 0.3
+
+
+def test_padding_and_rotation_leave_the_measured_ratio_unchanged():
+    track = walkers(2, 6, noise_m=0.05, seed=4)
+    padded = torch.cat([track, torch.zeros(2, 3, 8, 2, dtype=DTYPE)], dim=1)
+    angle = 1.1
+    rotation = torch.tensor([[math.cos(angle), -math.sin(angle)],
+                             [math.sin(angle), math.cos(angle)]], dtype=DTYPE)
+    expected = second_difference_correlation(track)
+    assert torch.allclose(second_difference_correlation(padded), expected, atol=1e-12)
+    assert torch.allclose(second_difference_correlation(track @ rotation.T), expected,
+                          atol=1e-12)
+
+
+def test_the_estimate_reads_every_fourth_window_position():
     x = batch(seed=2)
-    estimate = TrackKinematics().to(DTYPE)(x["window"])
     track = annotated_track(x["window"])
-    cv3 = (track[:, :, -1] - track[:, :, -4]) / 3 / 0.4
-    # The first four displacements keep softmax weight e⁻⁶ each: 0.8% of the three.
-    assert torch.allclose(estimate.velocity, cv3, atol=0.02)
-    assert torch.equal(estimate.position, track[:, :, -1])
+    assert torch.equal(track[:, :, -1], x["window"][:, :, -1])
+    assert torch.equal(track[:, :, 0], x["window"][:, :, -TRACK_WINDOW_STEPS])
 
 
 def test_rollout_rotates_and_mirrors_with_the_scene():
@@ -93,17 +148,6 @@ def test_rollout_rotates_and_mirrors_with_the_scene():
         rotated = run(net, turned, torch.ones(4, dtype=DTYPE)).positions
     real = x["agent_mask"]
     assert torch.allclose((plain @ rotation.T)[real], rotated[real], atol=1e-7)
-
-
-def test_track_statistics_tell_noise_from_a_smooth_walk():
-    t = torch.arange(8, dtype=DTYPE)[:, None] * 0.4
-    smooth = (t * torch.tensor([1.2, 0.0], dtype=DTYPE))[None, None]
-    rng = np.random.default_rng(0)
-    noisy = smooth + torch.from_numpy(rng.normal(0, 0.08, (1, 1, 8, 2)))
-    calm, rough = track_statistics(smooth)[0, 0], track_statistics(noisy)[0, 0]
-    assert calm[0] == pytest.approx(1.2)  # mean speed [m/s]
-    assert calm[1] == pytest.approx(0.0, abs=1e-12) and rough[1] > 0.2  # roughness
-    assert calm[2] == pytest.approx(1.0, abs=0.01)  # straight (up to the 2 cm floor)
 
 
 def test_calibrated_weights_round_trip(tmp_path):
