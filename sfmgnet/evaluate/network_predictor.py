@@ -67,7 +67,7 @@ class SFMGNetPredictor:
         x = {k: torch.from_numpy(v) for k, v in network_inputs(
             windows, self.goal_config, self.goal_source, self.ablation,
             self.net.window_steps).items()}
-        obstacles = Obstacles(x["segments"], x["segment_mask"], x["circles"], x["circle_mask"])
+        obstacles = Obstacles.of_inputs(x)
         with torch.no_grad():
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
                                      x["group_id"], obstacles, x["module_mask"], self.params)

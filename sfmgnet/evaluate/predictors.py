@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.contract import GOAL_DISTANCE_M, SIM_STEP_S
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
@@ -93,7 +93,7 @@ class SFMGBaseline:
 
     name: str = "sfmg"
     params: SFMGParams = field(default_factory=SFMGParams)
-    goal_distance_m: float = 10.0
+    goal_distance_m: float = GOAL_DISTANCE_M
     dt_s: float = SIM_STEP_S
     goal_source: Literal["imm", "heading"] = "imm"
     goal_config: GoalConfig = field(default_factory=GoalConfig)

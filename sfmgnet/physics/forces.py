@@ -12,6 +12,7 @@ References:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import torch
@@ -228,6 +229,13 @@ class Obstacles(NamedTuple):
     segment_mask: Tensor
     circles: Tensor
     circle_mask: Tensor
+
+    @classmethod
+    def of_inputs(cls, inputs: Mapping[str, Tensor]) -> Obstacles:
+        """The obstacles of a batch in the graph's input format (``segments``,
+        ``segment_mask``, ``circles``, ``circle_mask``; sfmgnet/engine_contract.py)."""
+        return cls(inputs["segments"], inputs["segment_mask"], inputs["circles"],
+                   inputs["circle_mask"])
 
     @staticmethod
     def empty(n_scenes: int, dtype: torch.dtype = torch.float32) -> Obstacles:

@@ -226,7 +226,7 @@ def augmented(samples: SceneSamples, rng: np.random.Generator) -> SceneSamples:
 def predict(net: CalibratedSFMGNet, samples: SceneSamples, params: SFMGParams) -> Tensor:
     """(S, A, 12, 2) predicted positions of every agent [m]."""
     x = samples.inputs
-    obstacles = Obstacles(x["segments"], x["segment_mask"], x["circles"], x["circle_mask"])
+    obstacles = Obstacles.of_inputs(x)
     return network_rollout(net, x["window"], x["agent_mask"], x["goal"], x["group_id"],
                            obstacles, x["module_mask"], params).positions
 

@@ -31,7 +31,7 @@ def batch(seed: int = 0, n_agents: int = 6) -> dict[str, torch.Tensor]:
 
 
 def run(net: CalibratedSFMGNet, x: dict[str, torch.Tensor], module_mask: torch.Tensor):
-    obstacles = Obstacles(x["segments"], x["segment_mask"], x["circles"], x["circle_mask"])
+    obstacles = Obstacles.of_inputs(x)
     return network_rollout(net, x["window"], x["agent_mask"], x["goal"], x["group_id"],
                            obstacles, module_mask)
 
