@@ -17,6 +17,8 @@ COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir "$(ls /wheels/sfmgnet-*.whl)[serve]" && rm -rf /wheels
 WORKDIR /app
 COPY models/sfmgnet.onnx models/sfmgnet.json models/sfmgnet-fast.onnx models/sfmgnet-fast.json ./models/
+# The compiled buckets of both graphs (generic x86-64): the latency path of one scene.
+COPY models/*.vmfb ./models/
 USER sfmgnet
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=3s --start-period=20s --retries=3 \

@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[serve,train,plot,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[serve,train,export,plot,dev]"
 	touch $@ $(SERVE_STAMP)
 
 $(SERVE_STAMP): pyproject.toml
@@ -70,10 +70,15 @@ loso: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
 		--out runs/loso --json runs/loso.json
 
+# Agent counts of the compiled buckets (IREE, generic x86-64): the latency path of one scene.
+COMPILE_BUCKETS ?= 8,16,24,32
+
 # Re-export the shipped weights (parity checked against torch; needs the data for eth).
 export: $(STAMP)
-	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet.onnx
-	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet-fast.onnx --evaluate-every 4
+	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet.onnx \
+		--compile-buckets $(COMPILE_BUCKETS)
+	$(BIN)/sfmgnet export --model models/sfmgnet.pt --out models/sfmgnet-fast.onnx --evaluate-every 4 \
+		--compile-buckets $(COMPILE_BUCKETS)
 
 openapi: $(STAMP)
 	$(BIN)/sfmgnet openapi --out openapi.yaml

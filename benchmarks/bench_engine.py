@@ -71,7 +71,8 @@ def scenes_of(batch: dict) -> list[SceneInput]:
 
 
 def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
-    engine = Engine(path, threads=threads, parallel_calls=parallel_calls)
+    engine = Engine(path, threads=threads, parallel_calls=parallel_calls, compiled=False)
+    compiled = Engine(path, threads=threads, parallel_calls=parallel_calls)
     card = engine.card
     evaluations = INTERNAL_STEPS // int(card.get("evaluate_every", 1))
     graph = graph_for_card(card)
@@ -87,24 +88,33 @@ def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
         "latency": {},
     }
     print(f"{path}: network every {results['network_update_s']} s, {results['nodes']} nodes")
-    for n_agents in (1, 10, 20, 50, 100):
+    for n_agents in (1, 8, 10, 16, 20, 32, 50, 64, 100):
         batch = example_inputs(1, n_agents, 4, 2, seed=n_agents, window_steps=engine.window_steps)
         tensors = tuple(torch.from_numpy(batch[name]) for name in INPUT_NAMES)
         ort_samples = timed(lambda b=batch: engine.run_padded(b), 200 if n_agents <= 20 else 50)
+        bucket = compiled.compiled.bucket_for(batch) if compiled.compiled.available else None
+        compiled_samples = (timed(lambda b=batch: compiled.run_padded(b),
+                                  200 if n_agents <= 20 else 50) if bucket else None)
 
         def eager(t=tensors) -> None:
             with torch.no_grad():
                 graph(*t)
 
         torch_samples = timed(eager, 20 if n_agents <= 20 else 5)
-        row = {"ort": summary_ms(ort_samples), "torch_eager": summary_ms(torch_samples)}
+        row = {"ort": summary_ms(ort_samples), "torch_eager": summary_ms(torch_samples),
+               "compiled": summary_ms(compiled_samples) if compiled_samples else None,
+               "bucket": bucket.agents if bucket else None}
         row["speedup"] = row["torch_eager"]["median_ms"] / row["ort"]["median_ms"]
         flops = flops_per_agent_step(n_agents, 6) * n_agents * evaluations
         row["mflop"] = flops / 1e6
         results["latency"][n_agents] = row
         print(f"  A={n_agents:3d}: ORT {row['ort']['median_ms']:.2f} ms (p99 "
               f"{row['ort']['p99_ms']:.2f}), torch eager {row['torch_eager']['median_ms']:.1f} "
-              f"ms, {row['speedup']:.1f}x, {row['mflop']:.1f} MFLOP")
+              f"ms, {row['speedup']:.1f}x, {row['mflop']:.1f} MFLOP" + (
+                  f"; compiled (bucket {row['bucket']}) {row['compiled']['median_ms']:.2f} ms "
+                  f"(p99 {row['compiled']['p99_ms']:.2f}), "
+                  f"{row['compiled']['median_ms'] / row['ort']['median_ms']:.2f}x ORT"
+                  if row["compiled"] else "; no bucket: ONNX Runtime"))
     throughput = {}
     for per_batch in (50, 200):
         batches = [example_inputs(per_batch, 20, 4, 2, seed=i, window_steps=engine.window_steps)

@@ -5,6 +5,7 @@ and what the engine and ``GET /v1/model`` read back."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,8 @@ class ParityCheck:
     random_scenes: int = 1000
     seed: int = 0
     real: tuple[str, WindowBatch] | None = None
+    #: Random single scenes run on the compiled path (when buckets are compiled).
+    compiled_scenes: int = 200
 
 
 def model_card(net: RolloutNetwork, onnx_path: Path, weights: Path, metadata: dict[str, Any],
@@ -76,13 +79,15 @@ def write_card(onnx_path: Path, card: dict[str, Any]) -> Path:
 
 
 def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
-                     goal_source: str | None = None, parity: ParityCheck | None = None
-                     ) -> tuple[dict[str, Any], Path]:
+                     goal_source: str | None = None, parity: ParityCheck | None = None,
+                     compile_agents: Sequence[int] = ()) -> tuple[dict[str, Any], Path]:
     """Export ``weights`` to ``out``, write its card, check parity and record it in the card.
 
     Args:
         goal_source: the goal direction the card names (the service uses it) and the real
             scene's parity is run with; default: the training card's.
+        compile_agents: also compile the graph into these fixed-shape buckets
+            (model_export/compile.py) and check the compiled path's parity too.
 
     Returns:
         (card, card path). The caller decides what parity is good enough.
@@ -96,11 +101,23 @@ def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
     metadata = export_rollout(weights, out, training, evaluate_every)
     net = load_network(weights)
     card = model_card(net, out, weights, metadata, training, evaluate_every, goal_source)
+    if compile_agents:
+        from model_export.compile import compile_buckets
+
+        card["compiled"] = compile_buckets(out, net.window_steps, compile_agents)
     path = write_card(out, card)  # the engine reads it to load the graph
     engine = Engine(out, warm_up=False)
     graph = RolloutGraph(net, evaluate_every=evaluate_every)
     results = {"random": compare(graph, engine, random_batches(
         parity.random_scenes, parity.seed, window_steps=net.window_steps))}
+    if compile_agents:
+        if not engine.compiled.available:
+            raise ValueError(f"compiled buckets do not load: {engine.compiled.reason}")
+        before = engine.path_calls["compiled"]
+        results["random_compiled"] = compare(graph, engine, random_batches(
+            parity.compiled_scenes, parity.seed + 1, scenes_per_batch=1,
+            window_steps=net.window_steps))
+        results["random_compiled"]["compiled_calls"] = engine.path_calls["compiled"] - before
     if parity.real is not None:
         name, windows = parity.real
         inputs = network_inputs(windows, GoalConfig(), goal_source,

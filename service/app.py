@@ -73,9 +73,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     """The service. ``engine`` may be given (tests share one); else it loads at startup."""
     settings = settings or Settings()
     store = session_store(settings)
-    metrics = ServiceMetrics(store)
-    service = PredictionService(store, settings.max_agents, engine,
-                                on_engine_call=metrics.engine_call_done)
+    service = PredictionService(store, settings.max_agents, engine)
+    metrics = ServiceMetrics(store, lambda: service.loaded)
+    service.on_engine_call = metrics.engine_call_done
     api_keys = ApiKeys(settings.api_keys)
 
     @asynccontextmanager

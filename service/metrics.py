@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 from prometheus_client import (
     CONTENT_TYPE_LATEST,
@@ -33,11 +34,26 @@ class _EvictionCollector:
         yield family
 
 
+class _EnginePathCollector:
+    """``sfmgnet_engine_calls_total`` by the path that served them (compiled, onnxruntime)."""
+
+    def __init__(self, engine_of: Callable[[], Any]) -> None:
+        self.engine_of = engine_of
+
+    def collect(self) -> Iterator[CounterMetricFamily]:
+        family = CounterMetricFamily("sfmgnet_engine_calls", "engine calls by the path that "
+                                     "served them", labels=["path"])
+        engine = self.engine_of()
+        for path, count in (getattr(engine, "path_calls", None) or {}).items():
+            family.add_metric([path], count)
+        yield family
+
+
 class ServiceMetrics:
     """Requests by route and status, their latency, engine time and batching, live
     sessions and evictions."""
 
-    def __init__(self, store: SessionStore) -> None:
+    def __init__(self, store: SessionStore, engine_of: Callable[[], Any]) -> None:
         self.registry = CollectorRegistry()
         self.requests = Counter("sfmgnet_requests", "HTTP requests",
                                 ["route", "method", "status"], registry=self.registry)
@@ -54,6 +70,7 @@ class ServiceMetrics:
         self.sessions = Gauge("sfmgnet_sessions", "live sessions (-1: the store did not "
                               "answer)", registry=self.registry)
         self.registry.register(_EvictionCollector(store))
+        self.registry.register(_EnginePathCollector(engine_of))
 
     def engine_call_done(self, seconds: float, _scenes: int, n_requests: int) -> None:
         self.inference.observe(seconds)

@@ -7,7 +7,6 @@ thread counts, warms up, and pads and batches many scenes into few calls.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -23,7 +22,9 @@ import numpy as np
 import onnxruntime as ort
 
 from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
+from sfmgnet.engine_compiled import CompiledRollout
 from sfmgnet.engine_contract import INPUT_NAMES, OUTPUT_NAMES, WINDOW_STEPS, contract_description
+from sfmgnet.hashing import file_sha256
 
 logger = logging.getLogger(__name__)
 
@@ -68,10 +69,6 @@ class ScenePrediction:
     positions: np.ndarray
     velocities: np.ndarray
     forces: np.ndarray
-
-
-def file_sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def card_path_for(model_path: Path) -> Path:
@@ -198,11 +195,13 @@ class Engine:
             Default: the machine's cores, at most 4. Several single-threaded calls beat one
             call with several intra-op threads here, whose per-node synchronisation costs more
             than these small kernels gain (docs/benchmarks.md).
+        compiled: run a scene that fits one of the card's compiled buckets there
+            (sfmgnet/engine_compiled.py); False: ONNX Runtime only.
     """
 
     def __init__(self, model_path: Path = DEFAULT_ONNX, threads: int = 1,
                  max_batch_agents: int = 2048, warm_up: bool = True,
-                 parallel_calls: int | None = None) -> None:
+                 parallel_calls: int | None = None, compiled: bool = True) -> None:
         model_path = Path(model_path)
         if not model_path.is_file():
             raise FileNotFoundError(f"model: no such file: {model_path} (run `sfmgnet export`)")
@@ -244,6 +243,19 @@ class Engine:
                                          initargs=(allowed_cpus(),))
                       if self.parallel_calls > 1 else None)
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+        self.compiled = (CompiledRollout.load(self.card, model_path.parent) if compiled
+                         else CompiledRollout([], "turned off"))
+        #: Calls of :meth:`run_padded` by the path that served them.
+        self.path_calls = {"compiled": 0, "onnxruntime": 0}
+        if self.compiled.available:
+            largest = self.compiled.buckets[-1]
+            logger.info("engine %s: one scene of up to %d agents, %d segments, %d circles runs "
+                        "compiled (IREE, %s); everything else in ONNX Runtime", model_path.name,
+                        largest.agents, largest.segments, largest.circles,
+                        self.card["compiled"]["target"]["cpu"])
+        else:
+            logger.info("engine %s: ONNX Runtime only (%s)", model_path.name,
+                        self.compiled.reason)
         self.ready = False
         if warm_up:
             self.warm_up()
@@ -259,7 +271,13 @@ class Engine:
         return time.perf_counter() - started
 
     def run_padded(self, batch: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-        """The graph on an already padded batch: (positions, velocities, forces)."""
+        """The graph on an already padded batch: (positions, velocities, forces), compiled
+        where one scene fits a bucket, else in ONNX Runtime."""
+        bucket = self.compiled.bucket_for(batch) if self.compiled.available else None
+        if bucket is not None:
+            self.path_calls["compiled"] += 1
+            return self.compiled.run(bucket, batch)
+        self.path_calls["onnxruntime"] += 1
         return tuple(self.session.run(list(OUTPUT_NAMES), batch))
 
     def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON
@@ -291,5 +309,10 @@ class Engine:
                                         "threads": self.threads,
                                         "parallel_calls": self.parallel_calls,
                                         "ready": self.ready,
+                                        "compiled": (
+                                            [b.agents for b in self.compiled.buckets]
+                                            if self.compiled.available
+                                            else self.compiled.reason),
+                                        "calls_by_path": dict(self.path_calls),
                                         "horizon_steps": HORIZON_STEPS,
                                         "forces": list(PREDICTED_FORCES)}}

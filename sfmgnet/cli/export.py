@@ -43,17 +43,28 @@ def cmd_export(args: argparse.Namespace) -> None:
     try:
         card, card_path = export_with_card(
             args.model, args.out, args.evaluate_every, args.goal_source,
-            ParityCheck(args.parity_scenes, args.seed, real))
-    except ValueError as error:
+            ParityCheck(args.parity_scenes, args.seed, real), args.compile_buckets)
+    except (ValueError, RuntimeError, FileNotFoundError) as error:
         raise CommandError(str(error)) from error
     print(f"wrote {args.out} ({card['nodes']} nodes) and {card_path}")
     for name, row in card["parity"].items():
-        print(f"parity {name}: {row['scenes']} scenes, max |ORT - torch| positions "
+        print(f"parity {name}: {row['scenes']} scenes, max |engine - torch| positions "
               f"{row['positions_m']:.2e} m, forces {row['forces_mps2']:.2e} m/s²")
     worst = max(max(p["positions_m"], p["forces_mps2"]) for p in card["parity"].values())
     if worst > args.tolerance:
         raise CommandError(f"parity: largest difference {worst:.2e} exceeds --tolerance "
                            f"{args.tolerance:.0e}")
+
+
+def agent_counts(text: str) -> tuple[int, ...]:
+    """``8,16,32``: positive agent counts."""
+    try:
+        counts = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: comma-separated agent counts") from None
+    if not counts or min(counts) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: each agent count at least 1")
+    return counts
 
 
 def register(commands: Any) -> None:
@@ -80,6 +91,10 @@ def register(commands: Any) -> None:
     export.add_argument("--tolerance", type=positive_float, default=1e-4,
                         help="largest allowed |ORT - torch| [m and m/s²]")
     export.add_argument("--seed", type=int, default=0)
+    export.add_argument("--compile-buckets", type=agent_counts, default=(),
+                        help="also compile the graph (IREE, generic x86-64) into fixed-shape "
+                             "buckets of these agent counts, e.g. 8,16,24,32: the engine's "
+                             "latency path for one scene (default: none)")
     export.add_argument("--evaluate-every", type=int, choices=(1, 2, 4), default=1,
                         help="internal 0.1 s steps per network evaluation: 1 as trained; 4 "
                              "once per 0.4 s output step with the accelerations held, about "

@@ -369,3 +369,13 @@ def test_route_dependencies_run_on_the_event_loop():
     found = [call for m in (operations, prediction, sessions) for route in m.router.routes
              for call in calls(route.dependant)]
     assert found and all(inspect.iscoroutinefunction(call) for call in found), found
+
+
+def test_metrics_and_the_model_card_say_which_engine_path_served(client, snapshot_body):
+    assert client.post("/v1/sessions/p/snapshots", json=snapshot_body).status_code == 200
+    metrics = client.get("/metrics").text
+    compiled = [line for line in metrics.splitlines()
+                if line.startswith('sfmgnet_engine_calls_total{path="compiled"}')]
+    assert compiled and float(compiled[0].split()[-1]) >= 1  # one scene: a compiled bucket
+    loaded = client.get("/v1/model").json()["loaded"]
+    assert loaded["compiled"] == [8, 16, 24, 32] and loaded["calls_by_path"]["compiled"] >= 1

@@ -34,6 +34,7 @@ def test_the_image_installs_the_serving_extra_and_nothing_else():
     assert "/healthz" in dockerfile
     assert dockerfile.count("FROM ") >= 2  # multi-stage
     assert "COPY models/sfmgnet.onnx models/sfmgnet.json" in dockerfile
+    assert "COPY models/*.vmfb" in dockerfile
 
 
 @pytest.mark.slow
@@ -53,8 +54,10 @@ def test_the_images_steps_give_a_server_that_answers(tmp_path, predict_body):
     assert missing.returncode != 0, "the serve extra pulled in torch"
     app_dir = tmp_path / "app"
     (app_dir / "models").mkdir(parents=True)
-    for name in ("sfmgnet.onnx", "sfmgnet.json", "sfmgnet-fast.onnx", "sfmgnet-fast.json"):
-        shutil.copy(Path("models") / name, app_dir / "models" / name)
+    shipped = [Path("models") / name for name in ("sfmgnet.onnx", "sfmgnet.json",
+                                                  "sfmgnet-fast.onnx", "sfmgnet-fast.json")]
+    for path in [*shipped, *Path("models").glob("*.vmfb")]:  # what the image copies
+        shutil.copy(path, app_dir / "models" / path.name)
     port = free_port()
     log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
     env = {k: v for k, v in os.environ.items() if not k.startswith("SFMGNET_")}
@@ -75,6 +78,9 @@ def test_the_images_steps_give_a_server_that_answers(tmp_path, predict_body):
             time.sleep(0.3)
         assert httpx.post(f"{url}/v1/predict", json=predict_body, timeout=30).status_code == 200
         assert httpx.get(f"{url}/docs", timeout=10).status_code == 200
+        # The serve extra's IREE runtime loads the compiled buckets: the latency path is on.
+        loaded = httpx.get(f"{url}/v1/model", timeout=10).json()["loaded"]
+        assert loaded["compiled"] == [8, 16, 24, 32], loaded["compiled"]
         schema = httpx.get(f"{url}/openapi.json", timeout=10).json()
         assert "examples" in str(schema["paths"]["/v1/predict"])  # the packaged examples
     finally:

@@ -1,0 +1,117 @@
+"""The compiled latency path of the engine: the exported graph's fixed-shape buckets
+(model_export/compile.py) run by IREE's runtime, for one scene at a time.
+
+A scene that fits a bucket (S = 1, at most its agents, segments and circles) is padded with
+the masks the contract already has and runs compiled; anything else runs in ONNX Runtime, and
+so does everything on a machine where the artifacts cannot load (no ``iree-base-runtime``,
+another CPU than x86-64, a changed file). numpy only besides ``iree.runtime``; never torch.
+"""
+
+from __future__ import annotations
+
+import logging
+import platform
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sfmgnet.engine_contract import INPUT_NAMES
+from sfmgnet.hashing import file_sha256
+
+logger = logging.getLogger(__name__)
+#: Machines the shipped artifacts (generic x86-64) run on.
+X86_64 = ("x86_64", "amd64")
+#: Fill of each input where a scene is padded up to its bucket (the padding is masked out).
+_PAD = {"window": 0.0, "agent_mask": False, "goal": 0.0, "group_id": -1, "segments": 0.0,
+        "segment_mask": False, "circles": 0.0, "circle_mask": False}
+
+
+@dataclass(frozen=True)
+class Bucket:
+    """One compiled shape: up to ``agents`` agents, ``segments`` and ``circles``."""
+
+    agents: int
+    segments: int
+    circles: int
+    function: Any  # the module's entry point, called with the graph's inputs in order
+    #: One call at a time per bucket: the engine's parallel calls may land on the same one,
+    #: and IREE does not promise concurrent calls into one context.
+    lock: threading.Lock = field(default_factory=threading.Lock, compare=False)
+
+    def fits(self, agents: int, segments: int, circles: int) -> bool:
+        return agents <= self.agents and segments <= self.segments and circles <= self.circles
+
+
+def _padded(value: np.ndarray, axis: int, size: int, fill: float | int | bool) -> np.ndarray:
+    if value.shape[axis] == size:
+        return value
+    width = [(0, 0)] * value.ndim
+    width[axis] = (0, size - value.shape[axis])
+    return np.pad(value, width, constant_values=fill)
+
+
+class CompiledRollout:
+    """The buckets a model card lists, loaded; ``reason`` says why there are none."""
+
+    def __init__(self, buckets: list[Bucket], reason: str = "") -> None:
+        self.buckets = sorted(buckets, key=lambda b: b.agents)
+        self.reason = reason
+
+    @property
+    def available(self) -> bool:
+        return bool(self.buckets)
+
+    @classmethod
+    def load(cls, card: Mapping[str, Any], folder: Path) -> CompiledRollout:
+        """The compiled buckets of ``card`` (files in ``folder``), or none with the reason."""
+        compiled = card.get("compiled")
+        if not compiled or not compiled.get("buckets"):
+            return cls([], "the model card lists no compiled buckets")
+        machine = platform.machine().lower()
+        if machine not in X86_64:
+            return cls([], f"the compiled buckets are x86-64; this machine is {machine}")
+        try:
+            import iree.runtime as iree_runtime
+        except ImportError:
+            return cls([], "iree-base-runtime is not installed")
+        buckets = []
+        for entry in compiled["buckets"]:
+            path = folder / entry["file"]
+            try:
+                if file_sha256(path) != entry["sha256"]:
+                    return cls([], f"{path.name}: sha256 differs from the card's")
+                context = iree_runtime.SystemContext(
+                    config=iree_runtime.Config(compiled.get("driver", "local-sync")))
+                context.add_vm_module(iree_runtime.VmModule.copy_buffer(
+                    context.instance, path.read_bytes()))
+                function = context.modules.module["main_graph"]
+            except (OSError, RuntimeError, KeyError, ValueError) as error:
+                return cls([], f"{path.name} does not load here: {error}")
+            buckets.append(Bucket(int(entry["agents"]), int(entry["segments"]),
+                                  int(entry["circles"]), function))
+        return cls(buckets)
+
+    def bucket_for(self, batch: Mapping[str, np.ndarray]) -> Bucket | None:
+        """The smallest bucket that holds ``batch`` (one scene), or None."""
+        if batch["window"].shape[0] != 1:
+            return None
+        shape = (batch["window"].shape[1], batch["segments"].shape[1],
+                 batch["circles"].shape[1])
+        return next((b for b in self.buckets if b.fits(*shape)), None)
+
+    def run(self, bucket: Bucket, batch: Mapping[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """(positions, velocities, forces) of the one scene of ``batch``, run in ``bucket``."""
+        n_agents = batch["window"].shape[1]
+        sizes = {"window": bucket.agents, "agent_mask": bucket.agents, "goal": bucket.agents,
+                 "group_id": bucket.agents, "segments": bucket.segments,
+                 "segment_mask": bucket.segments, "circles": bucket.circles,
+                 "circle_mask": bucket.circles}
+        arguments = [batch[name] if name not in sizes else
+                     _padded(batch[name], 1, sizes[name], _PAD[name]) for name in INPUT_NAMES]
+        with bucket.lock:
+            outputs = bucket.function(*arguments)
+        return tuple(np.asarray(output)[:, :n_agents] for output in outputs)
