@@ -26,7 +26,7 @@ import onnx
 import torch
 
 from model_export.onnx_export import example_inputs, graph_for_card
-from sfmgnet.engine import Engine, SceneInput
+from sfmgnet.engine import Engine, SceneInput, usable_cpus
 from sfmgnet.engine_contract import INPUT_NAMES
 
 INTERNAL_STEPS = 48
@@ -148,7 +148,7 @@ def main() -> None:
     parser.add_argument("--models", default=SHIPPED, help="comma-separated .onnx files")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--threads", type=int, default=1, help="ORT intra-op and torch threads")
-    parser.add_argument("--parallel-calls", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--parallel-calls", type=int, default=usable_cpus(),
                         help="Engine.predict calls at a time in the throughput run")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)

@@ -175,6 +175,32 @@ def allowed_cpus() -> frozenset[int] | None:
     return frozenset(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
 
 
+def cpu_quota(cgroup_cpu_max: Path = Path("/sys/fs/cgroup/cpu.max")) -> float | None:
+    """The CPUs a container's cgroup (v2) quota grants, ``quota / period`` of ``cpu.max``;
+    None without a quota (``max``) or a readable file."""
+    try:
+        quota, period = cgroup_cpu_max.read_text().split()[:2]
+    except (OSError, ValueError):
+        return None
+    if quota == "max":
+        return None
+    try:
+        return max(float(quota) / float(period), 0.0)
+    except (ValueError, ZeroDivisionError):
+        return None
+
+
+def usable_cpus() -> int:
+    """How many CPUs this process may really use: its affinity, capped by the container's
+    CPU quota (a service limited to 2 CPUs on a 64-core host gets 2), at least 1."""
+    allowed = allowed_cpus()
+    count = len(allowed) if allowed else (os.cpu_count() or 1)
+    quota = cpu_quota()
+    if quota is not None:
+        count = min(count, max(1, math.ceil(quota)))
+    return max(1, count)
+
+
 def set_thread_cpus(cpus: frozenset[int] | None) -> None:
     """Let the calling thread (only it, on Linux) run on ``cpus``; None or no OS support:
     nothing changes."""
@@ -192,7 +218,8 @@ class Engine:
         warm_up: run two small batches at load so the first request is not the slow one.
         parallel_calls: calls of one :meth:`predict` run at once, each on its own thread (ONNX
             Runtime releases the GIL): a large batch is split into at least this many chunks.
-            Default: the machine's cores, at most 4. Several single-threaded calls beat one
+            Default: the CPUs this process may use (affinity and container quota,
+            :func:`usable_cpus`), at most 4. Several single-threaded calls beat one
             call with several intra-op threads here, whose per-node synchronisation costs more
             than these small kernels gain (docs/benchmarks.md).
         compiled: run a scene that fits one of the card's compiled buckets there
@@ -234,7 +261,7 @@ class Engine:
             raise ModelCardError(f"model {model_path}: inputs {names}, expected {INPUT_NAMES}")
         self.model_path, self.sha256, self.threads = model_path, digest, threads
         self.max_batch_agents = max_batch_agents
-        self.parallel_calls = max(1, parallel_calls or min(4, os.cpu_count() or 1))
+        self.parallel_calls = max(1, parallel_calls or min(4, usable_cpus()))
         # The pool's threads run on every CPU this process had when the engine was made, even
         # if the thread that first hands them work was later pinned to one (service: the
         # engine worker); a new thread inherits its creator's CPU affinity on Linux.

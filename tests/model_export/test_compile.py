@@ -113,3 +113,22 @@ def test_compile_buckets_flag_refuses_bad_counts(bad, capsys):
     with pytest.raises(SystemExit):
         main(["export", "--compile-buckets", bad])
     assert "--compile-buckets" in capsys.readouterr().err
+
+
+def test_thread_counts_follow_the_cpus_the_process_may_use(tmp_path, monkeypatch):
+    """A container limited to 2 CPUs on a many-core host sizes its pools for 2."""
+    from sfmgnet import engine as engine_module
+
+    quota = tmp_path / "cpu.max"
+    quota.write_text("200000 100000\n")  # 2 CPUs' worth of time per period
+    assert engine_module.cpu_quota(quota) == 2.0
+    quota.write_text("max 100000\n")
+    assert engine_module.cpu_quota(quota) is None
+    assert engine_module.cpu_quota(tmp_path / "absent") is None
+    monkeypatch.setattr(engine_module, "allowed_cpus", lambda: frozenset(range(64)))
+    monkeypatch.setattr(engine_module, "cpu_quota", lambda: 1.5)
+    assert engine_module.usable_cpus() == 2
+    assert Engine(SHIPPED, warm_up=False).parallel_calls == 2
+    monkeypatch.setattr(engine_module, "cpu_quota", lambda: None)
+    assert engine_module.usable_cpus() == 64
+    assert Engine(SHIPPED, warm_up=False).parallel_calls == 4  # at most 4 (docs/benchmarks.md)
