@@ -34,7 +34,8 @@ class ParityCheck:
     random_scenes: int = 1000
     seed: int = 0
     real: tuple[str, WindowBatch] | None = None
-    #: Random single scenes run on the compiled path (when buckets are compiled).
+    #: Random single scenes, and the real scene's first entries one at a time, run on the
+    #: compiled path (when buckets are compiled).
     compiled_scenes: int = 200
 
 
@@ -124,6 +125,13 @@ def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
                                 window_steps=net.window_steps)
         results[name] = {**compare(graph, engine, input_chunks(inputs, 256)),
                          "windows": windows.n_windows}
+        if compile_agents:  # the same windows one at a time: the compiled path where they fit
+            before = engine.path_calls["compiled"]
+            first = {k: (v if k == "module_mask" else v[:parity.compiled_scenes])
+                     for k, v in inputs.items()}
+            results[f"{name}_compiled"] = {**compare(graph, engine, input_chunks(first, 1)),
+                                           "compiled_calls": engine.path_calls["compiled"]
+                                           - before}
     card["parity"] = results
     write_card(out, card)
     return card, path

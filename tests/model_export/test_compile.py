@@ -132,3 +132,19 @@ def test_thread_counts_follow_the_cpus_the_process_may_use(tmp_path, monkeypatch
     monkeypatch.setattr(engine_module, "cpu_quota", lambda: None)
     assert engine_module.usable_cpus() == 64
     assert Engine(SHIPPED, warm_up=False).parallel_calls == 4  # at most 4 (docs/benchmarks.md)
+
+
+@pytest.mark.parametrize("graph", ["sfmgnet", "sfmgnet-fast"])
+def test_every_shipped_artifact_matches_its_card_and_its_measured_parity(graph):
+    """make export rebuilds the buckets and measures them; a stale or changed one fails here."""
+    from sfmgnet.hashing import file_sha256
+
+    card = json.loads((Path("models") / f"{graph}.json").read_text())
+    buckets = card["compiled"]["buckets"]
+    assert [b["agents"] for b in buckets] == [8, 16, 24, 32]
+    for bucket in buckets:
+        assert file_sha256(Path("models") / bucket["file"]) == bucket["sha256"], bucket["file"]
+    for check in ("random_compiled", "eth_compiled"):
+        row = card["parity"][check]
+        assert row["compiled_calls"] > 0
+        assert max(row["positions_m"], row["forces_mps2"]) <= 1e-4, (check, row)
