@@ -29,7 +29,7 @@ from typing import Any
 import onnx
 from onnx.tools import update_model_dims
 
-from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
+from sfmgnet.engine_contract import INPUTS, OUTPUTS, fixed_shape
 from sfmgnet.hashing import file_sha256
 
 #: Agent counts of the buckets (a scene runs in the smallest that holds it; chosen by
@@ -58,14 +58,9 @@ def fixed_shape_graph(onnx_path: Path, out: Path, agents: int, segments: int, ci
                       window_steps: int) -> Path:
     """The graph at ``onnx_path`` with every input and output shape fixed (S = 1)."""
     model = onnx.load(str(onnx_path))
-    inputs = {"window": [1, agents, window_steps, 2], "agent_mask": [1, agents],
-              "goal": [1, agents, 2], "group_id": [1, agents],
-              "segments": [1, segments, 2, 2], "segment_mask": [1, segments],
-              "circles": [1, circles, 3], "circle_mask": [1, circles],
-              "module_mask": [4]}
-    outputs = {"positions": [1, agents, HORIZON_STEPS, 2],
-               "velocities": [1, agents, HORIZON_STEPS, 2],
-               "forces": [1, agents, HORIZON_STEPS, len(PREDICTED_FORCES), 2]}
+    sizes = {"S": 1, "A": agents, "n": window_steps, "M": segments, "C": circles}
+    inputs = {name: fixed_shape(spec[0], sizes) for name, spec in INPUTS.items()}
+    outputs = {name: fixed_shape(spec[0], sizes) for name, spec in OUTPUTS.items()}
     model = update_model_dims.update_inputs_outputs_dims(model, inputs, outputs)
     onnx.save(onnx.shape_inference.infer_shapes(model), str(out))
     return out

@@ -114,6 +114,20 @@ def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]
     return tuple(o.numpy() for o in outputs)  # type: ignore[return-value]
 
 
+def trace_rollout(graph: RolloutGraph, out: Path) -> None:
+    """Trace ``graph`` into the ONNX file ``out`` with the contract's dynamic axes, in the
+    dtype of its parameters (double as shipped; float32 for a float32 copy)."""
+    dtype = next(graph.parameters()).dtype
+    example = example_inputs(2, 5, 3, 1, window_steps=graph.net.window_steps)
+    arguments = tuple(torch.from_numpy(example[n]).to(dtype) if example[n].dtype == np.float64
+                      else torch.from_numpy(example[n]) for n in INPUT_NAMES)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # tracer warnings on shape-constant Python ints
+        torch.onnx.export(graph, arguments, str(out), dynamo=False, opset_version=OPSET,
+                          input_names=list(INPUT_NAMES), output_names=list(OUTPUT_NAMES),
+                          dynamic_axes=DYNAMIC_AXES, do_constant_folding=True)
+
+
 def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None,
                    evaluate_every: int = 1) -> dict[str, Any]:
     """Export the weights at ``weights`` to ``out`` with the graph metadata; returns it.
@@ -127,15 +141,8 @@ def export_rollout(weights: Path, out: Path, card: dict[str, Any] | None = None,
     from sfmgnet.nn.weights import load_network
 
     net = load_network(weights)
-    graph = RolloutGraph(net, evaluate_every=evaluate_every)
-    example = example_inputs(2, 5, 3, 1, window_steps=net.window_steps)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # tracer warnings on shape-constant Python ints
-        torch.onnx.export(graph, tuple(torch.from_numpy(example[n]) for n in INPUT_NAMES),
-                          str(out), dynamo=False, opset_version=OPSET,
-                          input_names=list(INPUT_NAMES), output_names=list(OUTPUT_NAMES),
-                          dynamic_axes=DYNAMIC_AXES, do_constant_folding=True)
+    trace_rollout(RolloutGraph(net, evaluate_every=evaluate_every), out)
     model = onnx.load(str(out))
     card = card or {}
     metadata = {

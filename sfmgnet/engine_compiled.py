@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from sfmgnet.engine_contract import INPUT_NAMES
+from sfmgnet.engine_contract import INPUT_NAMES, INPUTS
 from sfmgnet.hashing import file_sha256
 
 logger = logging.getLogger(__name__)
@@ -28,6 +28,8 @@ X86_64 = ("x86_64", "amd64")
 #: Fill of each input where a scene is padded up to its bucket (the padding is masked out).
 _PAD = {"window": 0.0, "agent_mask": False, "goal": 0.0, "group_id": -1, "segments": 0.0,
         "segment_mask": False, "circles": 0.0, "circle_mask": False}
+#: The axis letter each padded input is padded along (its second, in the contract).
+_PADDED_AXIS = {name: INPUTS[name][0].split(", ")[1] for name in _PAD}
 
 
 @dataclass(frozen=True)
@@ -106,12 +108,11 @@ class CompiledRollout:
     def run(self, bucket: Bucket, batch: Mapping[str, np.ndarray]) -> tuple[np.ndarray, ...]:
         """(positions, velocities, forces) of the one scene of ``batch``, run in ``bucket``."""
         n_agents = batch["window"].shape[1]
-        sizes = {"window": bucket.agents, "agent_mask": bucket.agents, "goal": bucket.agents,
-                 "group_id": bucket.agents, "segments": bucket.segments,
-                 "segment_mask": bucket.segments, "circles": bucket.circles,
-                 "circle_mask": bucket.circles}
-        arguments = [batch[name] if name not in sizes else
-                     _padded(batch[name], 1, sizes[name], _PAD[name]) for name in INPUT_NAMES]
+        sizes = {"A": bucket.agents, "M": bucket.segments, "C": bucket.circles}
+        # Each input is padded along its second axis, the contract's A, M or C.
+        arguments = [batch[name] if name not in _PAD else
+                     _padded(batch[name], 1, sizes[_PADDED_AXIS[name]], _PAD[name])
+                     for name in INPUT_NAMES]
         with bucket.lock:
             outputs = bucket.function(*arguments)
         return tuple(np.asarray(output)[:, :n_agents] for output in outputs)

@@ -8,6 +8,7 @@ valid inputs.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Final
 
 from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, PREDICTED_FORCES, SIM_STEP_S
@@ -49,6 +50,11 @@ DYNAMIC_AXES: Final = {
     "segments": {0: "S", 1: "M"}, "segment_mask": {0: "S", 1: "M"},
     "circles": {0: "S", 1: "C"}, "circle_mask": {0: "S", 1: "C"},
 }
+
+
+def fixed_shape(shape: str, sizes: Mapping[str, int]) -> list[int]:
+    """A shape of ``INPUTS``/``OUTPUTS`` (e.g. "S, A, n, 2") with its letters given sizes."""
+    return [int(axis) if axis.isdigit() else sizes[axis] for axis in shape.split(", ")]
 
 
 def contract_description(window_steps: int = WINDOW_STEPS) -> dict[str, object]:

@@ -32,7 +32,6 @@ see ``sfmgnet.train.calibrate.choose_forces``) is switched off in the weights th
 
 from __future__ import annotations
 
-import math
 from typing import Final
 
 import torch
@@ -41,7 +40,7 @@ from torch import Tensor, nn
 from sfmgnet.config import SFMGParams
 from sfmgnet.nn.features import AgentFeatures
 from sfmgnet.nn.kinematics import TRACK_WINDOW_STEPS, NoiseAdaptiveKinematics
-from sfmgnet.nn.modules import MODULES, SFMGNet, softplus
+from sfmgnet.nn.modules import MODULES, SFMGNet, softplus, softplus_inverse
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import RolloutStart
 
@@ -53,10 +52,6 @@ INITIAL_STRENGTH: Final = 0.1
 INITIAL_GOAL_RATE_PER_S: Final = 0.2
 #: Initial margin of the speed clamp over the estimated speed (the simulator's 1.3×).
 INITIAL_CLAMP_MARGIN: Final = 0.3
-
-
-def _softplus_inverse(value: float) -> float:
-    return math.log(math.expm1(value))
 
 
 class CalibratedSFMGNet(nn.Module):
@@ -79,9 +74,9 @@ class CalibratedSFMGNet(nn.Module):
         self.pedestrian = synthetic.pedestrian
         self.group = synthetic.group
         # 1-element, not 0-dim: the ONNX exporter computes 0-dim arithmetic in float32.
-        self.goal_rate = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
-        self.strength = nn.Parameter(torch.full((3,), _softplus_inverse(INITIAL_STRENGTH)))
-        self.clamp_margin = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_CLAMP_MARGIN)))
+        self.goal_rate = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
+        self.strength = nn.Parameter(torch.full((3,), softplus_inverse(INITIAL_STRENGTH)))
+        self.clamp_margin = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_CLAMP_MARGIN)))
         #: 1/0 per force (goal, obstacle, pedestrian, group): what validation kept.
         self.register_buffer("force_enabled", torch.ones(len(MODULES)))
 

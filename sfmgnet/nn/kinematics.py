@@ -31,14 +31,13 @@ annotation add nothing to the pooled sums.
 
 from __future__ import annotations
 
-import math
 from typing import Final, NamedTuple
 
 import torch
 from torch import Tensor, nn
 
 from sfmgnet.contract import ANNOTATION_STEP_S, OBSERVED_STEPS, SIM_STEPS_PER_ANNOTATION
-from sfmgnet.nn.modules import softplus
+from sfmgnet.nn.modules import softplus, softplus_inverse
 
 #: Observed annotations the estimate reads (the protocol's 8 observed steps, 2.8 s).
 TRACK_ANNOTATIONS: Final = OBSERVED_STEPS
@@ -133,10 +132,6 @@ def kalman_estimate(track: Tensor, noise_ratio: Tensor) -> tuple[Tensor, Tensor]
     return x, v
 
 
-def _softplus_inverse(value: float) -> float:
-    return math.log(math.expm1(value))
-
-
 class NoiseAdaptiveKinematics(nn.Module):
     """The estimator (see the module docstring): κ = softplus, λ₀ = softplus, q_v = 2 σ of
     three learned scalars, initially κ = 6, λ₀ = 0.01, q_v = 1. Each is a 1-element tensor,
@@ -144,8 +139,8 @@ class NoiseAdaptiveKinematics(nn.Module):
 
     def __init__(self) -> None:
         super().__init__()
-        self.noise_gain = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_NOISE_GAIN)))
-        self.noise_floor = nn.Parameter(torch.full((1,), _softplus_inverse(INITIAL_NOISE_FLOOR)))
+        self.noise_gain = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_NOISE_GAIN)))
+        self.noise_floor = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_NOISE_FLOOR)))
         self.desired_speed_factor = nn.Parameter(torch.zeros(1))
 
     def noise_ratio(self, track: Tensor) -> Tensor:

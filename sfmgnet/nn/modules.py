@@ -22,6 +22,7 @@ Deviations from the paper, where its equations cannot express the force they mim
 
 from __future__ import annotations
 
+import math
 from typing import Final
 
 import torch
@@ -66,6 +67,11 @@ def softplus(x: Tensor) -> Tensor:
     tensor of x's own dtype: with a Python 1.0 the exporter computed the sum of a 0-dim
     parameter in float32 (a Cast in the graph, 1e-7 of every learned constant)."""
     return torch.log(torch.exp(x) + torch.ones_like(x))
+
+
+def softplus_inverse(value: float) -> float:
+    """The x with softplus(x) = ``value`` > 0 (a parameter's initial value)."""
+    return math.log(math.expm1(value))
 
 
 class GoalModule(nn.Module):
