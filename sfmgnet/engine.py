@@ -23,7 +23,15 @@ import onnxruntime as ort
 
 from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
 from sfmgnet.engine_compiled import CompiledRollout
-from sfmgnet.engine_contract import INPUT_NAMES, OUTPUT_NAMES, WINDOW_STEPS, contract_description
+from sfmgnet.engine_contract import (
+    INPUT_NAMES,
+    INPUTS,
+    OUTPUT_NAMES,
+    OUTPUTS,
+    WINDOW_STEPS,
+    contract_description,
+    fixed_shape,
+)
 from sfmgnet.hashing import file_sha256
 
 logger = logging.getLogger(__name__)
@@ -306,6 +314,43 @@ class Engine:
             return self.compiled.run(bucket, batch)
         self.path_calls["onnxruntime"] += 1
         return tuple(self.session.run(list(OUTPUT_NAMES), batch))
+
+    def run_many_padded(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """The graph on many scenes already padded to one agent count (an evaluation's
+        windows: univ's 946 scenes hold 20 to 75 agents in 75 slots), as :meth:`predict` runs
+        them: scenes of similar size share a call that holds only their real agents (the
+        pairwise work grows with the padded count), the calls ``parallel_calls`` at a time.
+
+        Returns:
+            (positions, velocities, forces) in the inputs' own (S, A) layout; padding rows are
+            zero.
+        """
+        agent_mask = inputs["agent_mask"]
+        n_scenes, n_slots = agent_mask.shape
+        chunks = chunk_scenes(agent_mask.sum(axis=1).tolist(), self.parallel_calls,
+                              self.max_batch_agents)
+        per_agent = {name for name, (shape, _, _) in INPUTS.items() if shape.startswith("S, A")}
+
+        def run(chunk: list[int]) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+            scenes = np.asarray(chunk)
+            n_real = max(1, int(agent_mask[scenes].sum(axis=1).max()))
+            # Each scene's real agents first, in their order: a stable sort of "is padding".
+            slots = np.argsort(~agent_mask[scenes], axis=1, kind="stable")[:, :n_real]
+            batch = {name: (value if name == "module_mask" else
+                            value[scenes[:, None], slots] if name in per_agent else value[scenes])
+                     for name, value in inputs.items()}
+            return scenes, slots, self.run_padded(batch)
+
+        outputs = (list(self._pool.map(run, chunks)) if self._pool is not None and len(chunks) > 1
+                   else [run(chunk) for chunk in chunks])
+        results = tuple(np.zeros(fixed_shape(shape, {"S": n_scenes, "A": n_slots}), np.float64)
+                        for shape, _, _ in OUTPUTS.values())
+        for scenes, slots, parts in outputs:
+            real = agent_mask[scenes[:, None], slots]
+            rows = np.broadcast_to(scenes[:, None], slots.shape)
+            for full, part in zip(results, parts, strict=True):
+                full[rows[real], slots[real]] = part[real]
+        return results
 
     def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON
                 ) -> list[ScenePrediction]:

@@ -9,7 +9,7 @@ import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M
-from sfmgnet.engine import Engine, input_chunks
+from sfmgnet.engine import Engine
 from sfmgnet.engine_contract import WINDOW_STEPS
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.predictors import Prediction
@@ -84,16 +84,9 @@ class SFMGNetONNXPredictor:
     ablation: str = "full"
     goal_config: GoalConfig = field(default_factory=GoalConfig)
     goal_source: str = DEFAULT_GOAL_SOURCE
-    #: Scenes per call (an evaluation has hundreds to thousands of scenes).
-    chunk_scenes: int = 256
 
     def predict(self, windows: WindowBatch) -> Prediction:
         x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation,
                            self.engine.window_steps)
-        positions, forces = [], []
-        for part in input_chunks(x, self.chunk_scenes):
-            p, _, f = self.engine.run_padded(part)
-            positions.append(p)
-            forces.append(f)
-        return Prediction(np.concatenate(positions).astype(np.float64),
-                          np.concatenate(forces).astype(np.float64))
+        positions, _, forces = self.engine.run_many_padded(x)
+        return Prediction(positions, forces)

@@ -84,7 +84,7 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
         from sfmgnet.engine import Engine
 
         try:
-            engine = Engine(onnx_model, threads=2, warm_up=False)
+            engine = Engine(onnx_model, threads=1, warm_up=False)
         except (FileNotFoundError, ValueError) as error:
             raise PredictorError("onnx_model", str(error)) from error
         known["sfmgnet-onnx"] = SFMGNetONNXPredictor(

@@ -33,3 +33,36 @@ def test_every_scene_once_within_the_padding_limit(seed):
         assert padded <= 128 or len(chunk) == 1
     if sum(n_agents) >= 2 * MIN_CHUNK_AGENTS:
         assert len(chunks) >= 2  # both threads get work
+
+
+def test_many_padded_scenes_trimmed_to_their_agents_give_the_one_call_answer():
+    """run_many_padded (the sfmgnet-onnx predictor's path) moves each scene's real agents to
+    the front and trims the padding; the answer must be the untrimmed call's, with padding
+    rows zero, wherever the padding sits among the agents."""
+    from pathlib import Path
+
+    from sfmgnet.engine import Engine, SceneInput, _padded
+
+    engine = Engine(Path("models/sfmgnet-fast.onnx"), warm_up=False, compiled=False,
+                    max_batch_agents=64, parallel_calls=2)
+    rng = np.random.default_rng(3)
+    scenes = []
+    for n_agents in rng.integers(1, 12, 40):
+        window = np.cumsum(rng.normal(0, 0.1, (n_agents, engine.window_steps, 2)), axis=1)
+        window += rng.uniform(-6, 6, (n_agents, 1, 2))
+        scenes.append(SceneInput(window, window[:, -1] + rng.normal(0, 5, (n_agents, 2)),
+                                 rng.integers(-1, 2, n_agents),
+                                 rng.normal(0, 4, (2, 2, 2)), None))
+    batch = _padded(scenes, (1.0, 1.0, 1.0, 1.0))
+    # Scatter the padding: every scene's slots in a random order of their own.
+    order = np.argsort(rng.random(batch["agent_mask"].shape), axis=1)
+    rows = np.arange(len(scenes))[:, None]
+    for name in ("window", "agent_mask", "goal", "group_id"):
+        batch[name] = batch[name][rows, order]
+    whole = engine.session.run(None, batch)
+    trimmed = engine.run_many_padded(batch)
+    assert engine.path_calls["onnxruntime"] >= 4  # it was split: 40 scenes, 64 agents a call
+    real = batch["agent_mask"]
+    for one, many in zip(whole, trimmed, strict=True):
+        assert np.abs(one[real] - many[real]).max() < 1e-9
+        assert not many[~real].any()
