@@ -12,6 +12,7 @@ STAMP := $(VENV)/.installed
 SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
+	loso-modes \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -61,6 +62,7 @@ bench-load: $(STAMP)
 # The shipped real-data model: trained on all three real scenes from the synthetic-trained
 # modules (about 8 min on 2 cores), then `make export`.
 REAL_SCENES ?= eth,zara01,univ
+comma := ,
 train-real: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --init models/sfmgnet-synthetic.pt \
 		--out models
@@ -69,6 +71,16 @@ train-real: $(STAMP)
 loso: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
 		--out runs/loso --json runs/loso.json
+
+# Several futures, leave one scene out (after `make loso`): each fold's model calibrated on its
+# own training scenes, then scored with 5 modes on the scene it never saw (about 15 min).
+loso-modes: $(STAMP)
+	mkdir -p runs/loso-modes
+	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		$(BIN)/sfmgnet calibrate-modes --model runs/loso/$$scene/sfmgnet.pt && \
+		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/sfmgnet.pt \
+			--predictors cv,cv3,sfmgnet --modes 5 --json runs/loso-modes/$$scene.json || exit 1; \
+	done
 
 # Agent counts of the compiled buckets (IREE, generic x86-64): the latency path of one scene.
 COMPILE_BUCKETS ?= 8,16,24,32

@@ -848,6 +848,21 @@ components:
           anyOf:
           - $ref: '#/components/schemas/GoalOut'
           - type: 'null'
+        modes:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/ModeOut'
+            type: array
+          - type: 'null'
+          title: Modes
+          description: the M most probable futures, most probable first (request `modes`
+            > 1)
+        mode_remainder:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Mode Remainder
+          description: probability of the futures not in `modes`
         ade_m:
           anyOf:
           - type: number
@@ -858,6 +873,19 @@ components:
           - type: number
           - type: 'null'
           title: Fde M
+        min_ade_m:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Min Ade M
+          description: '/v1/batch with a future and `modes` > 1: the smallest ADE
+            over the modes'
+        min_fde_m:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Min Fde M
+          description: '... and the smallest FDE'
       type: object
       required:
       - id
@@ -878,12 +906,24 @@ components:
         agents:
           type: integer
           title: Agents
+        min_ade:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Min Ade
+        min_fde:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Min Fde
       type: object
       required:
       - ade
       - fde
       - agents
       title: BatchMetrics
+      description: 'Means over the agents with a future (min_*: over the scenes with
+        ``modes`` > 1).'
     BatchRequest:
       properties:
         scenes:
@@ -906,6 +946,12 @@ components:
           title: Results
         metrics:
           $ref: '#/components/schemas/BatchMetrics'
+        scene_metrics:
+          items:
+            $ref: '#/components/schemas/BatchMetrics'
+          type: array
+          title: Scene Metrics
+          description: the same means for each scene, in order
       type: object
       required:
       - results
@@ -958,6 +1004,21 @@ components:
             - group
           type: array
           title: Modules
+        modes:
+          type: integer
+          maximum: 9.0
+          minimum: 1.0
+          title: Modes
+          description: 'futures per predicted agent. 1: the single future (`trajectory`).
+            M > 1: also `modes`, the M most probable futures, most probable first,
+            each with its probability, and `mode_remainder`, the probability of the
+            futures not returned. A person''s candidate futures are the single future''s
+            goal and the IMM''s goal hypotheses, their probabilities calibrated on
+            the model''s training scenes (the card''s `mode_calibration`). Mode m
+            rolls out every person of the scene toward their own m-th mode, all M
+            in one engine call: each person''s probabilities are their own, not a
+            joint distribution over people.'
+          default: 1
         frame_id:
           anyOf:
           - type: string
@@ -1093,6 +1154,51 @@ components:
       - id
       - history
       title: HistoryAgent
+    ModeOut:
+      properties:
+        probability:
+          type: number
+          title: Probability
+          description: probability of this future; with the agent's other modes and
+            `mode_remainder` they sum to 1
+        trajectory:
+          items:
+            prefixItems:
+            - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
+            - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          title: Trajectory
+        forces:
+          additionalProperties:
+            items:
+              prefixItems:
+              - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
+              - type: number
+                maximum: 1000000.0
+                minimum: -1000000.0
+              type: array
+              maxItems: 2
+              minItems: 2
+            type: array
+          type: object
+          title: Forces
+          description: '[m/s²] as the agent''s `forces`'
+      type: object
+      required:
+      - probability
+      - trajectory
+      - forces
+      title: ModeOut
+      description: One of an agent's futures (``modes`` > 1).
     ModelInfo:
       properties:
         name:
@@ -1196,6 +1302,21 @@ components:
             - group
           type: array
           title: Modules
+        modes:
+          type: integer
+          maximum: 9.0
+          minimum: 1.0
+          title: Modes
+          description: 'futures per predicted agent. 1: the single future (`trajectory`).
+            M > 1: also `modes`, the M most probable futures, most probable first,
+            each with its probability, and `mode_remainder`, the probability of the
+            futures not returned. A person''s candidate futures are the single future''s
+            goal and the IMM''s goal hypotheses, their probabilities calibrated on
+            the model''s training scenes (the card''s `mode_calibration`). Mode m
+            rolls out every person of the scene toward their own m-th mode, all M
+            in one engine call: each person''s probabilities are their own, not a
+            joint distribution over people.'
+          default: 1
         frame_id:
           anyOf:
           - type: string
@@ -1354,6 +1475,21 @@ components:
             - group
           type: array
           title: Modules
+        modes:
+          type: integer
+          maximum: 9.0
+          minimum: 1.0
+          title: Modes
+          description: 'futures per predicted agent. 1: the single future (`trajectory`).
+            M > 1: also `modes`, the M most probable futures, most probable first,
+            each with its probability, and `mode_remainder`, the probability of the
+            futures not returned. A person''s candidate futures are the single future''s
+            goal and the IMM''s goal hypotheses, their probabilities calibrated on
+            the model''s training scenes (the card''s `mode_calibration`). Mode m
+            rolls out every person of the scene toward their own m-th mode, all M
+            in one engine call: each person''s probabilities are their own, not a
+            joint distribution over people.'
+          default: 1
         frame_id:
           anyOf:
           - type: string

@@ -16,6 +16,7 @@ from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, card_path_for, file_sha256, input_chunks
 from sfmgnet.engine_contract import contract_description
+from sfmgnet.evaluate.modes import load_mode_calibration, modes_path_for
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.rollout import RolloutNetwork
@@ -68,8 +69,16 @@ def model_card(net: RolloutNetwork, onnx_path: Path, weights: Path, metadata: di
                      if "stages" in training else training.get("validation", {})),
         "constants": training.get("constants", {}),
         "goal_source": goal_source,
+        "mode_calibration": mode_calibration_of(weights),
         "parity": {},
     }
+
+
+def mode_calibration_of(weights: Path) -> dict[str, Any] | None:
+    """The weights' mode calibration (``<weights>.modes.json``, from ``sfmgnet
+    calibrate-modes``) as the card stores it; None if there is none."""
+    path = modes_path_for(weights)
+    return load_mode_calibration(path).to_dict() if path.is_file() else None
 
 
 def write_card(onnx_path: Path, card: dict[str, Any]) -> Path:

@@ -30,6 +30,8 @@ def options_json(options: pb.SceneOptions) -> dict[str, Any]:
         body["modules"] = list(options.modules)
     if options.HasField("frame_id"):
         body["frame_id"] = options.frame_id
+    if options.modes:
+        body["modes"] = options.modes
     return body
 
 
@@ -67,7 +69,7 @@ def scene_options(body: dict[str, Any]) -> pb.SceneOptions:
     options = pb.SceneOptions(groups=[pb.Group(ids=g) for g in body.get("groups", [])],
                               destinations=[_point(d) for d in body.get("destinations", [])],
                               horizon_steps=body.get("horizon_steps", 0),
-                              modules=body.get("modules", []))
+                              modules=body.get("modules", []), modes=body.get("modes", 0))
     if body.get("obstacles") is not None:
         obstacles = body["obstacles"]
         options.obstacles.CopyFrom(pb.Obstacles(
@@ -126,7 +128,11 @@ def prediction_proto(body: dict[str, Any]) -> pb.Prediction:
             forces=pb.ForceSeries(**{k: _points(v) for k, v in forces.items()}))
         if agent.get("goal") is not None:
             message.goal.CopyFrom(_goal(agent["goal"]))
-        for key in ("ade_m", "fde_m"):
+        for mode in agent.get("modes") or []:
+            message.modes.append(pb.Mode(
+                probability=mode["probability"], trajectory=_points(mode["trajectory"]),
+                forces=pb.ForceSeries(**{k: _points(v) for k, v in mode["forces"].items()})))
+        for key in ("ade_m", "fde_m", "mode_remainder", "min_ade_m", "min_fde_m"):
             if agent.get(key) is not None:
                 setattr(message, key, agent[key])
         agents.append(message)
@@ -152,10 +158,16 @@ def session_proto(body: dict[str, Any]) -> pb.SessionState:
     return state
 
 
+def _batch_metrics(body: dict[str, Any]) -> pb.BatchMetrics:
+    metrics = pb.BatchMetrics(agents=body["agents"])
+    for key in ("ade", "fde", "min_ade", "min_fde"):
+        if body.get(key) is not None:
+            setattr(metrics, key, body[key])
+    return metrics
+
+
 def batch_proto(body: dict[str, Any]) -> pb.BatchResponse:
-    metrics = pb.BatchMetrics(agents=body["metrics"]["agents"])
-    for key in ("ade", "fde"):
-        if body["metrics"].get(key) is not None:
-            setattr(metrics, key, body["metrics"][key])
     return pb.BatchResponse(results=[prediction_proto(r) for r in body["results"]],
-                            metrics=metrics)
+                            metrics=_batch_metrics(body["metrics"]),
+                            scene_metrics=[_batch_metrics(m)
+                                           for m in body.get("scene_metrics", [])])

@@ -26,6 +26,7 @@ from sfmgnet.contract import (
     PREDICTED_FORCES,
 )
 from sfmgnet.engine import SceneInput, ScenePrediction
+from sfmgnet.goals.modes import GoalModes, ModeCalibration, goal_modes, mode_candidates
 from sfmgnet.goals.tracker import GoalEstimate, GoalTracker
 from sfmgnet.tracks import MIN_OBSERVATIONS, heading_directions, resample_windows
 
@@ -111,6 +112,43 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
     return scenes
 
 
+@dataclass(frozen=True)
+class SceneModes:
+    """A scene's M futures per agent: ``predictions[m]`` is the rollout of every agent toward
+    its own m-th mode (``modes.goal_points[:, m]``)."""
+
+    modes: GoalModes
+    predictions: Sequence[ScenePrediction]
+
+
+def mode_scenes(scene: SceneInput, estimate: GoalEstimate, n_modes: int,
+                calibration: ModeCalibration) -> tuple[list[SceneInput], GoalModes]:
+    """The M copies of ``scene`` whose agents head for their m-th mode (sfmgnet.goals.modes
+    ranks the candidates: the scene's own goal, then the IMM's hypotheses); ``estimate`` has
+    the scene's rows."""
+    candidates = mode_candidates(scene.window[:, -1], scene.goal, estimate.position,
+                                 estimate.hypotheses, estimate.mode_probabilities,
+                                 GOAL_DISTANCE_M)
+    modes = goal_modes(candidates, n_modes, calibration, estimate.ready)
+    return [dataclasses.replace(scene, goal=modes.goal_points[:, m]) for m in range(n_modes)], \
+        modes
+
+
+def modes_out(found: SceneModes | None, row: int, horizon: int
+              ) -> tuple[list[dict[str, Any]] | None, float | None]:
+    """The ``modes`` and ``mode_remainder`` of a scene's ready agent ``row``."""
+    if found is None:
+        return None, None
+    out = []
+    for m, prediction in enumerate(found.predictions):
+        forces = prediction.forces[row, :horizon]
+        out.append({"probability": float(found.modes.probabilities[row, m]),
+                    "trajectory": prediction.positions[row, :horizon],
+                    "forces": {name: np.ascontiguousarray(forces[:, k])
+                               for k, name in enumerate(PREDICTED_FORCES)}})
+    return out, float(found.modes.remainder[row])
+
+
 def goals_out(estimate: GoalEstimate | None, n_tracks: int) -> list[dict[str, Any] | None]:
     """The reported goal ({position, direction, probability}, as :class:`GoalOut`) of each of
     ``n_tracks`` rows of ``estimate``: None where the tracker is not ready, or lost the track
@@ -135,7 +173,8 @@ def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
 
 
 def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, horizon: int,
-               estimate: GoalEstimate | None) -> list[dict[str, Any]]:
+               estimate: GoalEstimate | None, found_modes: SceneModes | None = None
+               ) -> list[dict[str, Any]]:
     """The response's agents (:class:`AgentPrediction` bodies), in ``tracks`` order: the ready
     ones are the rows of ``prediction`` in order, the others warming up.
 
@@ -146,8 +185,9 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
         RuntimeError: the engine returned a value that is not finite, or not one row per
             ready track (a bug, never sent).
     """
-    if prediction is not None and not (np.isfinite(prediction.positions).all()
-                                       and np.isfinite(prediction.forces).all()):
+    every = [prediction, *(found_modes.predictions if found_modes else ())]
+    if any(p is not None and not (np.isfinite(p.positions).all() and np.isfinite(p.forces).all())
+           for p in every):
         raise RuntimeError("the engine returned non-finite positions or forces")
     goals = goals_out(estimate, len(tracks))
     ready = sum(track.ready for track in tracks)
@@ -162,14 +202,18 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
                     for k in range(len(PREDICTED_FORCES))]
         rows = zip(np.ascontiguousarray(prediction.positions[:, :horizon]),
                    zip(*by_force, strict=True), strict=True)
-    out = []
+    out, row = [], 0
     for track, goal in zip(tracks, goals, strict=True):
         if not track.ready:
             out.append(warming_up(track.id, len(track.times_s)))
             continue
         trajectory, forces = next(rows)
-        out.append(_agent(track.id, "predicted", None, trajectory,
-                          dict(zip(PREDICTED_FORCES, forces, strict=True)), goal))
+        agent = _agent(track.id, "predicted", None, trajectory,
+                       dict(zip(PREDICTED_FORCES, forces, strict=True)), goal)
+        if found_modes is not None:
+            agent["modes"], agent["mode_remainder"] = modes_out(found_modes, row, horizon)
+        row += 1
+        out.append(agent)
     return out
 
 
@@ -178,7 +222,8 @@ def _agent(agent_id: str, status: str, needs: str | None, trajectory: np.ndarray
            ) -> dict[str, Any]:
     """One :class:`AgentPrediction` body, its fields in the model's order."""
     return {"id": agent_id, "status": status, "needs": needs, "trajectory": trajectory,
-            "forces": forces, "goal": goal, "ade_m": None, "fde_m": None}
+            "forces": forces, "goal": goal, "modes": None, "mode_remainder": None,
+            "ade_m": None, "fde_m": None, "min_ade_m": None, "min_fde_m": None}
 
 
 def prediction_body(timestamp: float, agents: list[dict[str, Any]], model: ModelInfo,

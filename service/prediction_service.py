@@ -16,10 +16,10 @@ import logging
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numpy as np
 from starlette.concurrency import run_in_threadpool
 
 from service import inference
+from service.batch_scores import batch_metrics, score_agent
 from service.batcher import EngineBatcher
 from service.inference import SceneRequest, Track, tracks_from
 from service.problems import Problem, invalid, too_many_agents
@@ -43,14 +43,12 @@ from service.session_store import (
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, ScenePrediction
-from sfmgnet.evaluate.metrics import displacement_errors
+from sfmgnet.goals.modes import ModeCalibration
 
 logger = logging.getLogger("service")
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
 EngineCallHook = Callable[[float, int, int], None]
 History = list[tuple[float, float, float]]  # [t [s], x [m], y [m]] rows
-#: The target mask of one agent scored alone.
-ONE_TARGET = np.ones((1, 1), dtype=bool)
 
 
 class PredictionService:
@@ -155,13 +153,24 @@ class PredictionService:
         obstacles = body.obstacles if body.obstacles is not None else session.obstacles
         scene_body = body.model_copy(update={"obstacles": obstacles})
         mask = inference.module_mask(body.modules)
+        calibration = self.mode_calibration(engine, body.modes, "modes")
+        found_modes: inference.SceneModes | None = None
+        modes: Any = None
 
         def queued(estimate: Any) -> asyncio.Future[list[ScenePrediction]]:
+            nonlocal modes
             scene = self.scenes_of([self.scene_request(tracks, body.timestamp, scene_body,
                                                        estimate)], engine)[0]
-            return self.engine_call(engine, [] if scene is None else [scene], mask)
+            scenes = [] if scene is None else [scene]
+            if scene is not None and calibration is not None:
+                ready = [i for i, t in enumerate(tracks) if t.ready]
+                copies, modes = inference.mode_scenes(scene, estimate.take(ready), body.modes,
+                                                      calibration)
+                scenes += copies  # one engine call: the single future and every mode
+            return self.engine_call(engine, scenes, mask)
 
-        pending = None if self.reads_imm_goals(engine) else queued(None)
+        early = not self.reads_imm_goals(engine) and calibration is None
+        pending = queued(None) if early else None
         try:
             try:
                 session.observe(body.timestamp, ids, positions, histories)
@@ -176,10 +185,12 @@ class PredictionService:
         finally:
             if pending is not None:  # a refusal or an error: drop what nobody will read
                 pending.cancel()  # (nothing once it is done)
+        if modes is not None:
+            found_modes = inference.SceneModes(modes, predictions[1:])
         return inference.prediction_body(
             body.timestamp,
             inference.agents_out(tracks, predictions[0] if predictions else None,
-                                 body.horizon_steps, estimate),
+                                 body.horizon_steps, estimate, found_modes),
             self.model_info(), session_id=session.session_id, frame_id=body.frame_id)
 
     # ------------------------------------------------------------------ stateless
@@ -187,11 +198,11 @@ class PredictionService:
         """One scene whose agents bring their own histories."""
         engine = self.engine
         [(tracks, now)] = self.tracks_of([body], lambda _: "agents")
-        estimates, predictions = await self.stateless_predictions(
+        estimates, predictions, modes = await self.stateless_predictions(
             [body], [(tracks, now)], lambda _: "agents", engine)
         return inference.prediction_body(
             now, inference.agents_out(tracks, predictions.get(0), body.horizon_steps,
-                                      estimates[0]),
+                                      estimates[0], modes.get(0)),
             self.model_info(), frame_id=body.frame_id)
 
     async def batch(self, body: BatchRequest) -> dict[str, Any]:
@@ -208,29 +219,23 @@ class PredictionService:
                     raise invalid(f"scenes[{s}].future.{agent_id}",
                                   f"{len(future)} positions, expected horizon_steps = "
                                   f"{scene_body.horizon_steps}")
-        estimates, predictions = await self.stateless_predictions(
+        estimates, predictions, modes = await self.stateless_predictions(
             body.scenes, parsed, lambda s: f"scenes[{s}].agents", engine)
         model = self.model_info()
-        results, errors_ade, errors_fde = [], [], []
+        results, scored, scene_metrics = [], [], []
         for i, (scene_body, (tracks, now), estimate) in enumerate(
                 zip(body.scenes, parsed, estimates, strict=True)):
             agents = inference.agents_out(tracks, predictions.get(i),
-                                          scene_body.horizon_steps, estimate)
-            for agent in agents:
-                future = (scene_body.future or {}).get(agent["id"])
-                if future is None or agent["trajectory"] is None:
-                    continue
-                ade, fde = displacement_errors(agent["trajectory"][None, None],
-                                               np.asarray(future)[None, None], ONE_TARGET)
-                agent["ade_m"], agent["fde_m"] = float(ade[0]), float(fde[0])
-                errors_ade.append(agent["ade_m"])
-                errors_fde.append(agent["fde_m"])
+                                          scene_body.horizon_steps, estimate, modes.get(i))
+            scene_scored = [score_agent(agent, (scene_body.future or {}).get(agent["id"]))
+                            for agent in agents]
+            scene_scored = [a for a in scene_scored if a is not None]
+            scored += scene_scored
+            scene_metrics.append(batch_metrics(scene_scored))
             results.append(inference.prediction_body(now, agents, model,
                                                      frame_id=scene_body.frame_id))
-        metrics = {"ade": float(np.mean(errors_ade)) if errors_ade else None,
-                   "fde": float(np.mean(errors_fde)) if errors_fde else None,
-                   "agents": len(errors_ade)}
-        return {"results": results, "metrics": metrics}
+        return {"results": results, "metrics": batch_metrics(scored),
+                "scene_metrics": scene_metrics}
 
     def tracks_of(self, bodies: Sequence[PredictRequest], field_of: Callable[[int], str]
                   ) -> list[tuple[list[Track], float]]:
@@ -263,34 +268,63 @@ class PredictionService:
     async def stateless_predictions(self, bodies: Sequence[PredictRequest],
                                     parsed: list[tuple[list[Track], float]],
                                     field_of: Callable[[int], str], engine: Engine
-                                    ) -> tuple[list[Any], dict[int, ScenePrediction]]:
-        """The goal estimates of stateless scenes, and the engine's prediction of each scene
-        with a ready track (by scene index): one engine call per module mask, running while
-        the tracker goes through the histories unless the graph reads IMM goals."""
+                                    ) -> tuple[list[Any], dict[int, ScenePrediction],
+                                               dict[int, inference.SceneModes]]:
+        """The goal estimates of stateless scenes, the engine's prediction of each scene with
+        a ready track and the modes of those that ask for them (by scene index): one engine
+        call per module mask, running while the tracker goes through the histories unless the
+        graph reads IMM goals or a scene asks for modes (whose goals are the IMM's)."""
         histories = [tracks for tracks, _ in parsed]
-        reads_imm = self.reads_imm_goals(engine)
-        estimates = (self.estimates_of(bodies, histories, field_of) if reads_imm
+        calibrations = [self.mode_calibration(engine, body.modes, sibling(field_of(i), "modes"))
+                        for i, body in enumerate(bodies)]
+        estimates_first = self.reads_imm_goals(engine) or any(calibrations)
+        estimates = (self.estimates_of(bodies, histories, field_of) if estimates_first
                      else [None] * len(bodies))
         built = self.scenes_of([self.scene_request(tracks, now, body, estimate) for
                                 body, (tracks, now), estimate in
                                 zip(bodies, parsed, estimates, strict=True)], engine)
         masks = [inference.module_mask(body.modules) for body in bodies]
         pending: list[tuple[list[int], asyncio.Future[list[ScenePrediction]]]] = []
+        goal_modes: dict[int, Any] = {}
         predictions: dict[int, ScenePrediction] = {}
+        found_modes: dict[int, inference.SceneModes] = {}
         try:
             for mask in set(masks):
                 picked = [i for i, scene in enumerate(built)
                           if scene is not None and masks[i] == mask]
-                pending.append((picked, self.engine_call(engine, [built[i] for i in picked],
-                                                         mask)))
-            if not reads_imm:
+                scenes = [built[i] for i in picked]
+                for i in picked:  # each scene's modes after all the single futures
+                    if (calibration := calibrations[i]) is not None:
+                        ready = [r for r, t in enumerate(histories[i]) if t.ready]
+                        copies, goal_modes[i] = inference.mode_scenes(
+                            built[i], estimates[i].take(ready), bodies[i].modes, calibration)
+                        scenes += copies
+                pending.append((picked, self.engine_call(engine, scenes, mask)))
+            if not estimates_first:
                 estimates = self.estimates_of(bodies, histories, field_of)
             for picked, future in pending:
-                predictions.update(zip(picked, await future, strict=True))
+                answered = iter(await future)
+                # The single futures first (zip stops at picked's end, taking no mode).
+                predictions.update(zip(picked, answered, strict=False))
+                for i in picked:
+                    if i in goal_modes:
+                        found_modes[i] = inference.SceneModes(
+                            goal_modes[i], [next(answered) for _ in range(bodies[i].modes)])
         finally:
             for _, future in pending:  # a refusal or an error: drop what nobody will read
                 future.cancel()
-        return estimates, predictions
+        return estimates, predictions, found_modes
+
+    def mode_calibration(self, engine: Engine, n_modes: int, field: str) -> Any:
+        """The card's mode calibration for a request of ``n_modes`` futures (None for 1); a
+        graph whose card has none refuses modes with a 422 naming ``field``."""
+        if n_modes <= 1:
+            return None
+        data = engine.card.get("mode_calibration")
+        if not data:
+            raise invalid(field, f"{engine.model_path.name} has no mode calibration in its "
+                                 "card (run `sfmgnet calibrate-modes`, then export it)")
+        return ModeCalibration.from_dict(data)
 
     # ------------------------------------------------------------------ engine plumbing
     def check_agent_count(self, count: int, field: str) -> None:
@@ -338,6 +372,12 @@ class PredictionService:
             return await awaitable
         except StoreUnavailableError as error:
             raise store_unavailable() from error
+
+
+def sibling(field: str, name: str) -> str:
+    """The field ``name`` beside ``field``: ("scenes[2].agents", "modes") → "scenes[2].modes"."""
+    parent, dot, _ = field.rpartition(".")
+    return f"{parent}{dot}{name}"
 
 
 def store_unavailable() -> Problem:

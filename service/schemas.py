@@ -17,7 +17,7 @@ from pydantic import (
 )
 
 from sfmgnet.config import GoalConfig
-from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
+from sfmgnet.contract import HORIZON_STEPS, MAX_MODES, MODULE_NAMES, PREDICTED_FORCES
 
 #: A coordinate [m]: finite, within a 1000 km square (farther is a unit or frame mistake).
 #: Numbers are Strict: JSON's true is not the number 1 (pydantic's lax mode would take it).
@@ -66,6 +66,16 @@ class SceneFields(Strict):
                                       description="known destinations (extra goal hypotheses)")
     horizon_steps: Annotated[StrictInt, Field(ge=1, le=HORIZON_STEPS)] = HORIZON_STEPS
     modules: list[ModuleName] = Field(default_factory=lambda: list(MODULE_NAMES))
+    modes: Annotated[StrictInt, Field(ge=1, le=MAX_MODES)] = Field(
+        default=1, description=(
+            "futures per predicted agent. 1: the single future (`trajectory`). M > 1: also "
+            "`modes`, the M most probable futures, most probable first, each with its "
+            "probability, and `mode_remainder`, the probability of the futures not returned. "
+            "A person's candidate futures are the single future's goal and the IMM's goal "
+            "hypotheses, their probabilities calibrated on the model's training scenes (the "
+            "card's `mode_calibration`). Mode m rolls out every person of the scene toward "
+            "their own m-th mode, all M in one engine call: each person's probabilities are "
+            "their own, not a joint distribution over people."))
     frame_id: str | None = Field(default=None, max_length=128)
 
     def _check_groups(self, ids: list[str]) -> None:
@@ -179,6 +189,15 @@ class GoalOut(BaseModel):
     probability: float = Field(description="the IMM probability μ of that hypothesis")
 
 
+class ModeOut(BaseModel):
+    """One of an agent's futures (``modes`` > 1)."""
+
+    probability: float = Field(description="probability of this future; with the agent's "
+                                           "other modes and `mode_remainder` they sum to 1")
+    trajectory: list[Point]
+    forces: dict[str, list[Point]] = Field(description="[m/s²] as the agent's `forces`")
+
+
 class AgentPrediction(BaseModel):
     id: str
     status: Literal["predicted", "warming_up"]
@@ -193,8 +212,15 @@ class AgentPrediction(BaseModel):
                     "synthetic-trained model (card architecture 'synthetic') the total is the "
                     "recombination of the four (the paper's Eq. 15), not their sum.")
     goal: GoalOut | None = None
+    modes: list[ModeOut] | None = Field(default=None, description="the M most probable "
+                                        "futures, most probable first (request `modes` > 1)")
+    mode_remainder: float | None = Field(default=None, description="probability of the "
+                                         "futures not in `modes`")
     ade_m: float | None = None
     fde_m: float | None = None
+    min_ade_m: float | None = Field(default=None, description="/v1/batch with a future and "
+                                    "`modes` > 1: the smallest ADE over the modes")
+    min_fde_m: float | None = Field(default=None, description="... and the smallest FDE")
 
 
 class PredictionResponse(BaseModel):
@@ -207,14 +233,20 @@ class PredictionResponse(BaseModel):
 
 
 class BatchMetrics(BaseModel):
+    """Means over the agents with a future (min_*: over the scenes with ``modes`` > 1)."""
+
     ade: float | None
     fde: float | None
     agents: int
+    min_ade: float | None = None
+    min_fde: float | None = None
 
 
 class BatchResponse(BaseModel):
     results: list[PredictionResponse]
     metrics: BatchMetrics
+    scene_metrics: list[BatchMetrics] = Field(
+        default_factory=list, description="the same means for each scene, in order")
 
 
 class TrackState(BaseModel):

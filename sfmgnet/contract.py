@@ -58,3 +58,12 @@ HEADING_SPAN_S: Final = {"imm": ANNOTATION_STEP_S, "heading": ANNOTATION_STEP_S,
 #: The network predictors' default goal source: the 1.2 s heading, which measured better than
 #: the IMM on every real scene (docs/experiments.md); the IMM stays selectable.
 DEFAULT_GOAL_SOURCE: Final = "heading3"
+
+#: Most futures per person a request or ``sfmgnet evaluate --modes`` may ask for
+#: (sfmgnet.goals.modes).
+MAX_MODES: Final = 9
+
+#: Spread of each mode's Gaussian per second of horizon in the NLL of ``sfmgnet evaluate
+#: --modes`` [m/s]: σ_t = 0.2 m/s × t, 0.96 m at 4.8 s (about the single-future FDE of the
+#: real scenes).
+DEFAULT_MODE_SPREAD_MPS: Final = 0.2

@@ -13,10 +13,24 @@ from sfmgnet.cli.common import (
     CommandError,
     data_root_of,
     name_list,
+    positive_float,
 )
-from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
+from sfmgnet.cli.modes import print_modes
+from sfmgnet.contract import (
+    DEFAULT_GOAL_SOURCE,
+    DEFAULT_MODE_SPREAD_MPS,
+    GOAL_SOURCES,
+    MAX_MODES,
+)
 
 logger = logging.getLogger("sfmgnet")
+
+
+def mode_count(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= MAX_MODES:
+        raise argparse.ArgumentTypeError(f"must be 1 to {MAX_MODES}, got {value}")
+    return value
 #: The flag of each parameter a predictor error names.
 PREDICTOR_FLAGS = {"names": "--predictors", "model": "--model",
                    "synthetic_model": "--synthetic-model", "onnx_model": "--onnx-model"}
@@ -89,6 +103,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             if found) + " (not a forecast of an unseen scene)")
     if unavailable:
         print(f"unavailable under {root}: {', '.join(unavailable)}")
+    if args.modes > 1:
+        if teacher_forced:
+            raise CommandError("--modes: not under the teacher-forced protocol")
+        results["modes"] = print_modes(scenes, predictors, args)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + "\n")
@@ -174,6 +192,12 @@ def register(commands: Any) -> None:
                           help="goal direction of the sfmgnet* predictors: the IMM's e_α, the "
                                "last heading, or the mean heading of the last 3 steps "
                                f"(default: each model's card, else {DEFAULT_GOAL_SOURCE})")
+    evaluate.add_argument("--modes", type=mode_count, default=1,
+                          help="also score M futures per target (1-9): minADE_M/minFDE_M, the "
+                               "NLL and calibration of the network predictors' modes beside "
+                               "the sampled constant-velocity baseline (1: single futures only)")
+    evaluate.add_argument("--mode-spread", type=positive_float, default=DEFAULT_MODE_SPREAD_MPS,
+                          help="σ_t = this × t [m/s] of each mode's Gaussian in the NLL")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
 

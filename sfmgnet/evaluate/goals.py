@@ -12,6 +12,8 @@ the true position 12 steps (4.8 s) later. Windows whose target moves less than
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,20 +55,16 @@ def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | Non
     return social.numpy()
 
 
-def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s: float,
-                          config: GoalConfig, destinations: np.ndarray | None = None,
-                          accelerations: np.ndarray | None = None
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run one GoalTracker over many independent tracks' observed steps.
+def run_goal_tracker(history: np.ndarray, history_mask: np.ndarray, step_s: float,
+                     config: GoalConfig, destinations: np.ndarray | None = None,
+                     accelerations: np.ndarray | None = None) -> GoalTracker:
+    """One GoalTracker run over many independent tracks' observed steps (track i has id i).
 
     Args:
         history: (N, T, 2) positions [m]; history_mask: (N, T) bool (False = not annotated).
         step_s: time between steps [s]; destinations: (D, 2) shared by all tracks, or None.
         accelerations: (N, T, 2) social accelerations at each step [m/s²]; the one of step k
             acts until step k + 1. None: none known.
-
-    Returns:
-        (e_α (N, 2), goal mixture (N, 2), ready (N,)) after the last step.
     """
     tracker = GoalTracker(config, destinations)
     ids = np.arange(len(history))
@@ -77,7 +75,19 @@ def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s:
                        None if accelerations is None else last_force[seen])
         if accelerations is not None:
             last_force = np.where(seen[:, None], accelerations[:, step], last_force)
-    estimate_ids = [i for i in ids.tolist() if i in tracker]
+    return tracker
+
+
+def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s: float,
+                          config: GoalConfig, destinations: np.ndarray | None = None,
+                          accelerations: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`run_goal_tracker`'s estimate after the last step: (e_α (N, 2), goal mixture
+    (N, 2), ready (N,)); a track the tracker never started has e_α = 0 and its last
+    position as goal."""
+    tracker = run_goal_tracker(history, history_mask, step_s, config, destinations,
+                               accelerations)
+    estimate_ids = [i for i in range(len(history)) if i in tracker]
     direction = np.zeros((len(history), 2))
     goal = history[:, -1].copy()
     ready = np.zeros(len(history), bool)
@@ -87,6 +97,75 @@ def track_goal_directions(history: np.ndarray, history_mask: np.ndarray, step_s:
         goal[estimate_ids] = estimate.goal_mixture
         ready[estimate_ids] = estimate.ready
     return direction, goal, ready
+
+
+def recording_agents(windows: WindowBatch, use_destinations: bool
+                     ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+    """Per recording of ``windows`` (one tracker each): its scenes' indices, their agent
+    mask and the recording's destinations (None unless ``use_destinations``)."""
+    for name in np.unique(windows.recording):
+        scenes = np.flatnonzero(windows.recording == name)
+        destinations = None
+        if use_destinations:
+            first = scenes[0]
+            destinations = windows.destinations[first][windows.destination_mask[first]]
+        yield scenes, windows.agent_mask[scenes], destinations
+
+
+@dataclass(frozen=True)
+class WindowHypotheses:
+    """Every agent's goal hypotheses at the last observed step of its window.
+
+    Attributes:
+        position: (S, A, 2) the IMM's position estimate [m].
+        hypotheses: (S, A, H, 2) [m]; probabilities: (S, A, H) μ (0 for padding: recordings
+            differ in their destinations; an agent the tracker could not start has μ = 1 on
+            one hypothesis straight ahead).
+    """
+
+    position: np.ndarray
+    hypotheses: np.ndarray
+    probabilities: np.ndarray
+
+
+def window_goal_hypotheses(windows: WindowBatch, config: GoalConfig, use_destinations: bool,
+                           social: np.ndarray | None) -> WindowHypotheses:
+    """The IMM's hypotheses of every agent of every scene (as :func:`window_goal_directions`
+    runs it: one tracker per recording)."""
+    n_scenes, n_agents = windows.agent_mask.shape
+    runs = []
+    for scenes, mask, destinations in recording_agents(windows, use_destinations):
+        history = windows.history[scenes][mask]
+        tracker = run_goal_tracker(history, windows.history_mask[scenes][mask],
+                                   windows.step_s, config, destinations,
+                                   None if social is None else social[scenes][mask])
+        runs.append((scenes, mask, history, tracker))
+    n_hyp = max([config.n_hypotheses] + [t.n_modes for *_, t in runs])
+    position = windows.history[:, :, OBSERVED_STEPS - 1].copy()
+    hypotheses = np.repeat(position[:, :, None, :], n_hyp, axis=2)
+    probabilities = np.zeros((n_scenes, n_agents, n_hyp))
+    probabilities[:, :, 0] = 1.0
+    for scenes, mask, history, tracker in runs:
+        rows = [i for i in range(len(history)) if i in tracker]
+        block_x = np.repeat(history[:, -1][:, None], n_hyp, axis=1)
+        block_p = np.zeros((len(history), n_hyp))
+        block_p[:, 0] = 1.0
+        block_pos = history[:, -1].copy()
+        if rows:
+            estimate = tracker.estimate(rows)
+            ready = estimate.ready
+            h = estimate.hypotheses.shape[1]
+            ready_rows = np.asarray(rows)[ready]
+            block_x[ready_rows, :h] = estimate.hypotheses[ready]
+            block_p[ready_rows] = 0.0
+            block_p[ready_rows, :h] = estimate.mode_probabilities[ready]
+            block_pos[ready_rows] = estimate.position[ready]
+        for target, block in ((hypotheses, block_x), (probabilities, block_p),
+                              (position, block_pos)):
+            full = target[scenes]
+            full[mask] = block
+            target[scenes] = full
+    return WindowHypotheses(position, hypotheses, probabilities)
 
 
 def window_goal_directions(windows: WindowBatch, config: GoalConfig, use_destinations: bool,
@@ -102,13 +181,7 @@ def window_goal_directions(windows: WindowBatch, config: GoalConfig, use_destina
     n_scenes, n_agents = windows.agent_mask.shape
     direction = np.zeros((n_scenes, n_agents, 2))
     goal = np.zeros((n_scenes, n_agents, 2))
-    for name in np.unique(windows.recording):
-        scenes = np.flatnonzero(windows.recording == name)
-        mask = windows.agent_mask[scenes]
-        destinations = None
-        if use_destinations:
-            first = scenes[0]
-            destinations = windows.destinations[first][windows.destination_mask[first]]
+    for scenes, mask, destinations in recording_agents(windows, use_destinations):
         e, g, _ = track_goal_directions(
             windows.history[scenes][mask], windows.history_mask[scenes][mask], windows.step_s,
             config, destinations, None if social is None else social[scenes][mask])

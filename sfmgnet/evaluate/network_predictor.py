@@ -63,10 +63,17 @@ class SFMGNetPredictor:
     goal_config: GoalConfig = field(default_factory=GoalConfig)
     goal_source: str = DEFAULT_GOAL_SOURCE
 
+    @property
+    def window_steps(self) -> int:
+        return self.net.window_steps
+
     def predict(self, windows: WindowBatch) -> Prediction:
-        x = {k: torch.from_numpy(v) for k, v in network_inputs(
-            windows, self.goal_config, self.goal_source, self.ablation,
-            self.net.window_steps).items()}
+        return self.run_inputs(network_inputs(windows, self.goal_config, self.goal_source,
+                                              self.ablation, self.net.window_steps))
+
+    def run_inputs(self, inputs: dict[str, np.ndarray]) -> Prediction:
+        """The rollout of graph-format inputs (:func:`network_inputs`)."""
+        x = {k: torch.from_numpy(v) for k, v in inputs.items()}
         obstacles = Obstacles.of_inputs(x)
         with torch.no_grad():
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
@@ -85,8 +92,15 @@ class SFMGNetONNXPredictor:
     goal_config: GoalConfig = field(default_factory=GoalConfig)
     goal_source: str = DEFAULT_GOAL_SOURCE
 
+    @property
+    def window_steps(self) -> int:
+        return self.engine.window_steps
+
     def predict(self, windows: WindowBatch) -> Prediction:
-        x = network_inputs(windows, self.goal_config, self.goal_source, self.ablation,
-                           self.engine.window_steps)
-        positions, _, forces = self.engine.run_many_padded(x)
+        return self.run_inputs(network_inputs(windows, self.goal_config, self.goal_source,
+                                              self.ablation, self.engine.window_steps))
+
+    def run_inputs(self, inputs: dict[str, np.ndarray]) -> Prediction:
+        """The rollout of graph-format inputs (:func:`network_inputs`)."""
+        positions, _, forces = self.engine.run_many_padded(inputs)
         return Prediction(positions, forces)

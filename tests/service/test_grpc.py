@@ -57,6 +57,42 @@ def test_rest_and_grpc_give_identical_predictions(both, snapshot_body, predict_b
         assert batch.metrics.agents == 1 and abs(batch.metrics.ade - 1.0) < 1e-9
 
 
+def rest_modes(body: dict) -> list:
+    return [[(round(m["probability"], 12), m["trajectory"]) for m in a["modes"] or []]
+            for a in body["agents"]]
+
+
+def grpc_modes(message) -> list:
+    return [[(round(m.probability, 12), [[p.x, p.y] for p in m.trajectory]) for m in a.modes]
+            for a in message.agents]
+
+
+def test_modes_are_the_same_over_rest_and_grpc_on_a_real_server(both, snapshot_body,
+                                                                predict_body):
+    url, target = both
+    snapshots = [dict(moved(snapshot_body, dt=0.4 * k, dx=0.5 * k), modes=3) for k in range(3)]
+    rest = [httpx.post(f"{url}/v1/sessions/rest-modes/snapshots", json=s, timeout=30).json()
+            for s in snapshots]
+    assert any(a["modes"] for a in rest[-1]["agents"])
+    with GrpcPredictorClient(target) as client:
+        streamed = list(client.stream_session("grpc-modes", snapshots))
+        assert [grpc_modes(p) for p in streamed] == [rest_modes(b) for b in rest]
+        last = streamed[-1].agents
+        assert all(abs(sum(m.probability for m in a.modes) + a.mode_remainder - 1) < 1e-9
+                   for a in last if a.modes)
+        single = httpx.post(f"{url}/v1/predict", json=dict(predict_body, modes=2),
+                            timeout=30).json()
+        assert grpc_modes(client.predict(dict(predict_body, modes=2))) == rest_modes(single)
+        agent = next(a for a in single["agents"] if a["modes"])
+        future = {agent["id"]: agent["modes"][1]["trajectory"]}
+        batch = client.batch([dict(predict_body, modes=2, future=future)])
+        assert batch.scene_metrics[0].min_ade == pytest.approx(0.0, abs=1e-9)
+        with pytest.raises(grpc.RpcError) as refused:
+            client.predict(dict(predict_body, modes=12))
+        assert refused.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+        assert "modes" in refused.value.details()
+
+
 def test_refusals_keep_the_rest_message_and_map_to_status_codes(both, snapshot_body,
                                                                  predict_body):
     url, target = both

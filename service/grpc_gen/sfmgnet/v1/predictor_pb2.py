@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1asfmgnet/v1/predictor.proto\x12\nsfmgnet.v1\"\x1d\n\x05Point\x12\t\n\x01x\x18\x01 \x01(\x01\x12\t\n\x01y\x18\x02 \x01(\x01\"E\n\x07Segment\x12\x1c\n\x01\x61\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x1c\n\x01\x62\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\";\n\x06\x43ircle\x12!\n\x06\x63\x65nter\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x0e\n\x06radius\x18\x02 \x01(\x01\"W\n\tObstacles\x12%\n\x08segments\x18\x01 \x03(\x0b\x32\x13.sfmgnet.v1.Segment\x12#\n\x07\x63ircles\x18\x02 \x03(\x0b\x32\x12.sfmgnet.v1.Circle\"\x14\n\x05Group\x12\x0b\n\x03ids\x18\x01 \x03(\t\"\xe3\x01\n\x0cSceneOptions\x12!\n\x06groups\x18\x01 \x03(\x0b\x32\x11.sfmgnet.v1.Group\x12-\n\tobstacles\x18\x02 \x01(\x0b\x32\x15.sfmgnet.v1.ObstaclesH\x00\x88\x01\x01\x12\'\n\x0c\x64\x65stinations\x18\x03 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\x15\n\rhorizon_steps\x18\x04 \x01(\x05\x12\x0f\n\x07modules\x18\x05 \x03(\t\x12\x15\n\x08\x66rame_id\x18\x06 \x01(\tH\x01\x88\x01\x01\x42\x0c\n\n_obstaclesB\x0b\n\t_frame_id\"@\n\rSnapshotAgent\x12\n\n\x02id\x18\x01 \x01(\t\x12#\n\x08position\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\"\x87\x01\n\x08Snapshot\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x11\n\ttimestamp\x18\x02 \x01(\x01\x12)\n\x06\x61gents\x18\x03 \x03(\x0b\x32\x19.sfmgnet.v1.SnapshotAgent\x12)\n\x07options\x18\x04 \x01(\x0b\x32\x18.sfmgnet.v1.SceneOptions\".\n\x0bObservation\x12\t\n\x01t\x18\x01 \x01(\x01\x12\t\n\x01x\x18\x02 \x01(\x01\x12\t\n\x01y\x18\x03 \x01(\x01\"D\n\x0cHistoryAgent\x12\n\n\x02id\x18\x01 \x01(\t\x12(\n\x07history\x18\x02 \x03(\x0b\x32\x17.sfmgnet.v1.Observation\"\x8b\x01\n\x0ePredictRequest\x12\x16\n\ttimestamp\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12(\n\x06\x61gents\x18\x02 \x03(\x0b\x32\x18.sfmgnet.v1.HistoryAgent\x12)\n\x07options\x18\x03 \x01(\x0b\x32\x18.sfmgnet.v1.SceneOptionsB\x0c\n\n_timestamp\":\n\x06\x46uture\x12\n\n\x02id\x18\x01 \x01(\t\x12$\n\tpositions\x18\x02 \x03(\x0b\x32\x11.sfmgnet.v1.Point\"[\n\nBatchScene\x12)\n\x05scene\x18\x01 \x01(\x0b\x32\x1a.sfmgnet.v1.PredictRequest\x12\"\n\x06\x66uture\x18\x02 \x03(\x0b\x32\x12.sfmgnet.v1.Future\"6\n\x0c\x42\x61tchRequest\x12&\n\x06scenes\x18\x01 \x03(\x0b\x32\x16.sfmgnet.v1.BatchScene\"\xbe\x01\n\x0b\x46orceSeries\x12\x1f\n\x04goal\x18\x01 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12#\n\x08obstacle\x18\x02 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12%\n\npedestrian\x18\x03 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12 \n\x05group\x18\x04 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12 \n\x05total\x18\x05 \x03(\x0b\x32\x11.sfmgnet.v1.Point\"f\n\x04Goal\x12#\n\x08position\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12$\n\tdirection\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x13\n\x0bprobability\x18\x03 \x01(\x01\"\xf6\x01\n\x0f\x41gentPrediction\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0e\n\x06status\x18\x02 \x01(\t\x12\r\n\x05needs\x18\x03 \x01(\t\x12%\n\ntrajectory\x18\x04 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\'\n\x06\x66orces\x18\x05 \x01(\x0b\x32\x17.sfmgnet.v1.ForceSeries\x12#\n\x04goal\x18\x06 \x01(\x0b\x32\x10.sfmgnet.v1.GoalH\x00\x88\x01\x01\x12\x12\n\x05\x61\x64\x65_m\x18\x07 \x01(\x01H\x01\x88\x01\x01\x12\x12\n\x05\x66\x64\x65_m\x18\x08 \x01(\x01H\x02\x88\x01\x01\x42\x07\n\x05_goalB\x08\n\x06_ade_mB\x08\n\x06_fde_m\":\n\tModelInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\t\x12\x0e\n\x06sha256\x18\x03 \x01(\t\"\xa8\x01\n\nPrediction\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x11\n\ttimestamp\x18\x02 \x01(\x01\x12\x0e\n\x06step_s\x18\x03 \x01(\x01\x12\x10\n\x08\x66rame_id\x18\x04 \x01(\t\x12$\n\x05model\x18\x05 \x01(\x0b\x32\x15.sfmgnet.v1.ModelInfo\x12+\n\x06\x61gents\x18\x06 \x03(\x0b\x32\x1b.sfmgnet.v1.AgentPrediction\"R\n\x0c\x42\x61tchMetrics\x12\x10\n\x03\x61\x64\x65\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12\x10\n\x03\x66\x64\x65\x18\x02 \x01(\x01H\x01\x88\x01\x01\x12\x0e\n\x06\x61gents\x18\x03 \x01(\x05\x42\x06\n\x04_adeB\x06\n\x04_fde\"c\n\rBatchResponse\x12\'\n\x07results\x18\x01 \x03(\x0b\x32\x16.sfmgnet.v1.Prediction\x12)\n\x07metrics\x18\x02 \x01(\x0b\x32\x18.sfmgnet.v1.BatchMetrics\"$\n\x0eSessionRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\"\xad\x01\n\nTrackState\x12\n\n\x02id\x18\x01 \x01(\t\x12\x14\n\x0cobservations\x18\x02 \x01(\x05\x12\x11\n\tlast_seen\x18\x03 \x01(\x01\x12#\n\x04goal\x18\x04 \x01(\x0b\x32\x10.sfmgnet.v1.GoalH\x00\x88\x01\x01\x12%\n\nhypotheses\x18\x05 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\x15\n\rprobabilities\x18\x06 \x03(\x01\x42\x07\n\x05_goal\"\x9f\x01\n\x0cSessionState\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x10\n\x08\x66rame_id\x18\x02 \x01(\t\x12\x1b\n\x0elast_timestamp\x18\x03 \x01(\x01H\x00\x88\x01\x01\x12\x11\n\tsnapshots\x18\x04 \x01(\x05\x12&\n\x06tracks\x18\x05 \x03(\x0b\x32\x16.sfmgnet.v1.TrackStateB\x11\n\x0f_last_timestamp\"\x17\n\x15\x44\x65leteSessionResponse2\xdf\x02\n\tPredictor\x12=\n\x07Predict\x12\x1a.sfmgnet.v1.PredictRequest\x1a\x16.sfmgnet.v1.Prediction\x12<\n\x05\x42\x61tch\x12\x18.sfmgnet.v1.BatchRequest\x1a\x19.sfmgnet.v1.BatchResponse\x12\x42\n\nGetSession\x12\x1a.sfmgnet.v1.SessionRequest\x1a\x18.sfmgnet.v1.SessionState\x12N\n\rDeleteSession\x12\x1a.sfmgnet.v1.SessionRequest\x1a!.sfmgnet.v1.DeleteSessionResponse\x12\x41\n\rStreamSession\x12\x14.sfmgnet.v1.Snapshot\x1a\x16.sfmgnet.v1.Prediction(\x01\x30\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1asfmgnet/v1/predictor.proto\x12\nsfmgnet.v1\"\x1d\n\x05Point\x12\t\n\x01x\x18\x01 \x01(\x01\x12\t\n\x01y\x18\x02 \x01(\x01\"E\n\x07Segment\x12\x1c\n\x01\x61\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x1c\n\x01\x62\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\";\n\x06\x43ircle\x12!\n\x06\x63\x65nter\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x0e\n\x06radius\x18\x02 \x01(\x01\"W\n\tObstacles\x12%\n\x08segments\x18\x01 \x03(\x0b\x32\x13.sfmgnet.v1.Segment\x12#\n\x07\x63ircles\x18\x02 \x03(\x0b\x32\x12.sfmgnet.v1.Circle\"\x14\n\x05Group\x12\x0b\n\x03ids\x18\x01 \x03(\t\"\xf2\x01\n\x0cSceneOptions\x12!\n\x06groups\x18\x01 \x03(\x0b\x32\x11.sfmgnet.v1.Group\x12-\n\tobstacles\x18\x02 \x01(\x0b\x32\x15.sfmgnet.v1.ObstaclesH\x00\x88\x01\x01\x12\'\n\x0c\x64\x65stinations\x18\x03 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\x15\n\rhorizon_steps\x18\x04 \x01(\x05\x12\x0f\n\x07modules\x18\x05 \x03(\t\x12\x15\n\x08\x66rame_id\x18\x06 \x01(\tH\x01\x88\x01\x01\x12\r\n\x05modes\x18\x07 \x01(\x05\x42\x0c\n\n_obstaclesB\x0b\n\t_frame_id\"@\n\rSnapshotAgent\x12\n\n\x02id\x18\x01 \x01(\t\x12#\n\x08position\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\"\x87\x01\n\x08Snapshot\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x11\n\ttimestamp\x18\x02 \x01(\x01\x12)\n\x06\x61gents\x18\x03 \x03(\x0b\x32\x19.sfmgnet.v1.SnapshotAgent\x12)\n\x07options\x18\x04 \x01(\x0b\x32\x18.sfmgnet.v1.SceneOptions\".\n\x0bObservation\x12\t\n\x01t\x18\x01 \x01(\x01\x12\t\n\x01x\x18\x02 \x01(\x01\x12\t\n\x01y\x18\x03 \x01(\x01\"D\n\x0cHistoryAgent\x12\n\n\x02id\x18\x01 \x01(\t\x12(\n\x07history\x18\x02 \x03(\x0b\x32\x17.sfmgnet.v1.Observation\"\x8b\x01\n\x0ePredictRequest\x12\x16\n\ttimestamp\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12(\n\x06\x61gents\x18\x02 \x03(\x0b\x32\x18.sfmgnet.v1.HistoryAgent\x12)\n\x07options\x18\x03 \x01(\x0b\x32\x18.sfmgnet.v1.SceneOptionsB\x0c\n\n_timestamp\":\n\x06\x46uture\x12\n\n\x02id\x18\x01 \x01(\t\x12$\n\tpositions\x18\x02 \x03(\x0b\x32\x11.sfmgnet.v1.Point\"[\n\nBatchScene\x12)\n\x05scene\x18\x01 \x01(\x0b\x32\x1a.sfmgnet.v1.PredictRequest\x12\"\n\x06\x66uture\x18\x02 \x03(\x0b\x32\x12.sfmgnet.v1.Future\"6\n\x0c\x42\x61tchRequest\x12&\n\x06scenes\x18\x01 \x03(\x0b\x32\x16.sfmgnet.v1.BatchScene\"\xbe\x01\n\x0b\x46orceSeries\x12\x1f\n\x04goal\x18\x01 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12#\n\x08obstacle\x18\x02 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12%\n\npedestrian\x18\x03 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12 \n\x05group\x18\x04 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12 \n\x05total\x18\x05 \x03(\x0b\x32\x11.sfmgnet.v1.Point\"f\n\x04Goal\x12#\n\x08position\x18\x01 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12$\n\tdirection\x18\x02 \x01(\x0b\x32\x11.sfmgnet.v1.Point\x12\x13\n\x0bprobability\x18\x03 \x01(\x01\"k\n\x04Mode\x12\x13\n\x0bprobability\x18\x01 \x01(\x01\x12%\n\ntrajectory\x18\x02 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\'\n\x06\x66orces\x18\x03 \x01(\x0b\x32\x17.sfmgnet.v1.ForceSeries\"\x93\x03\n\x0f\x41gentPrediction\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0e\n\x06status\x18\x02 \x01(\t\x12\r\n\x05needs\x18\x03 \x01(\t\x12%\n\ntrajectory\x18\x04 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\'\n\x06\x66orces\x18\x05 \x01(\x0b\x32\x17.sfmgnet.v1.ForceSeries\x12#\n\x04goal\x18\x06 \x01(\x0b\x32\x10.sfmgnet.v1.GoalH\x00\x88\x01\x01\x12\x12\n\x05\x61\x64\x65_m\x18\x07 \x01(\x01H\x01\x88\x01\x01\x12\x12\n\x05\x66\x64\x65_m\x18\x08 \x01(\x01H\x02\x88\x01\x01\x12\x1f\n\x05modes\x18\t \x03(\x0b\x32\x10.sfmgnet.v1.Mode\x12\x1b\n\x0emode_remainder\x18\n \x01(\x01H\x03\x88\x01\x01\x12\x16\n\tmin_ade_m\x18\x0b \x01(\x01H\x04\x88\x01\x01\x12\x16\n\tmin_fde_m\x18\x0c \x01(\x01H\x05\x88\x01\x01\x42\x07\n\x05_goalB\x08\n\x06_ade_mB\x08\n\x06_fde_mB\x11\n\x0f_mode_remainderB\x0c\n\n_min_ade_mB\x0c\n\n_min_fde_m\":\n\tModelInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\t\x12\x0e\n\x06sha256\x18\x03 \x01(\t\"\xa8\x01\n\nPrediction\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x11\n\ttimestamp\x18\x02 \x01(\x01\x12\x0e\n\x06step_s\x18\x03 \x01(\x01\x12\x10\n\x08\x66rame_id\x18\x04 \x01(\t\x12$\n\x05model\x18\x05 \x01(\x0b\x32\x15.sfmgnet.v1.ModelInfo\x12+\n\x06\x61gents\x18\x06 \x03(\x0b\x32\x1b.sfmgnet.v1.AgentPrediction\"\x96\x01\n\x0c\x42\x61tchMetrics\x12\x10\n\x03\x61\x64\x65\x18\x01 \x01(\x01H\x00\x88\x01\x01\x12\x10\n\x03\x66\x64\x65\x18\x02 \x01(\x01H\x01\x88\x01\x01\x12\x0e\n\x06\x61gents\x18\x03 \x01(\x05\x12\x14\n\x07min_ade\x18\x04 \x01(\x01H\x02\x88\x01\x01\x12\x14\n\x07min_fde\x18\x05 \x01(\x01H\x03\x88\x01\x01\x42\x06\n\x04_adeB\x06\n\x04_fdeB\n\n\x08_min_adeB\n\n\x08_min_fde\"\x94\x01\n\rBatchResponse\x12\'\n\x07results\x18\x01 \x03(\x0b\x32\x16.sfmgnet.v1.Prediction\x12)\n\x07metrics\x18\x02 \x01(\x0b\x32\x18.sfmgnet.v1.BatchMetrics\x12/\n\rscene_metrics\x18\x03 \x03(\x0b\x32\x18.sfmgnet.v1.BatchMetrics\"$\n\x0eSessionRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\"\xad\x01\n\nTrackState\x12\n\n\x02id\x18\x01 \x01(\t\x12\x14\n\x0cobservations\x18\x02 \x01(\x05\x12\x11\n\tlast_seen\x18\x03 \x01(\x01\x12#\n\x04goal\x18\x04 \x01(\x0b\x32\x10.sfmgnet.v1.GoalH\x00\x88\x01\x01\x12%\n\nhypotheses\x18\x05 \x03(\x0b\x32\x11.sfmgnet.v1.Point\x12\x15\n\rprobabilities\x18\x06 \x03(\x01\x42\x07\n\x05_goal\"\x9f\x01\n\x0cSessionState\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x10\n\x08\x66rame_id\x18\x02 \x01(\t\x12\x1b\n\x0elast_timestamp\x18\x03 \x01(\x01H\x00\x88\x01\x01\x12\x11\n\tsnapshots\x18\x04 \x01(\x05\x12&\n\x06tracks\x18\x05 \x03(\x0b\x32\x16.sfmgnet.v1.TrackStateB\x11\n\x0f_last_timestamp\"\x17\n\x15\x44\x65leteSessionResponse2\xdf\x02\n\tPredictor\x12=\n\x07Predict\x12\x1a.sfmgnet.v1.PredictRequest\x1a\x16.sfmgnet.v1.Prediction\x12<\n\x05\x42\x61tch\x12\x18.sfmgnet.v1.BatchRequest\x1a\x19.sfmgnet.v1.BatchResponse\x12\x42\n\nGetSession\x12\x1a.sfmgnet.v1.SessionRequest\x1a\x18.sfmgnet.v1.SessionState\x12N\n\rDeleteSession\x12\x1a.sfmgnet.v1.SessionRequest\x1a!.sfmgnet.v1.DeleteSessionResponse\x12\x41\n\rStreamSession\x12\x14.sfmgnet.v1.Snapshot\x1a\x16.sfmgnet.v1.Prediction(\x01\x30\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -42,45 +42,47 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_GROUP']._serialized_start=294
   _globals['_GROUP']._serialized_end=314
   _globals['_SCENEOPTIONS']._serialized_start=317
-  _globals['_SCENEOPTIONS']._serialized_end=544
-  _globals['_SNAPSHOTAGENT']._serialized_start=546
-  _globals['_SNAPSHOTAGENT']._serialized_end=610
-  _globals['_SNAPSHOT']._serialized_start=613
-  _globals['_SNAPSHOT']._serialized_end=748
-  _globals['_OBSERVATION']._serialized_start=750
-  _globals['_OBSERVATION']._serialized_end=796
-  _globals['_HISTORYAGENT']._serialized_start=798
-  _globals['_HISTORYAGENT']._serialized_end=866
-  _globals['_PREDICTREQUEST']._serialized_start=869
-  _globals['_PREDICTREQUEST']._serialized_end=1008
-  _globals['_FUTURE']._serialized_start=1010
-  _globals['_FUTURE']._serialized_end=1068
-  _globals['_BATCHSCENE']._serialized_start=1070
-  _globals['_BATCHSCENE']._serialized_end=1161
-  _globals['_BATCHREQUEST']._serialized_start=1163
-  _globals['_BATCHREQUEST']._serialized_end=1217
-  _globals['_FORCESERIES']._serialized_start=1220
-  _globals['_FORCESERIES']._serialized_end=1410
-  _globals['_GOAL']._serialized_start=1412
-  _globals['_GOAL']._serialized_end=1514
-  _globals['_AGENTPREDICTION']._serialized_start=1517
-  _globals['_AGENTPREDICTION']._serialized_end=1763
-  _globals['_MODELINFO']._serialized_start=1765
-  _globals['_MODELINFO']._serialized_end=1823
-  _globals['_PREDICTION']._serialized_start=1826
-  _globals['_PREDICTION']._serialized_end=1994
-  _globals['_BATCHMETRICS']._serialized_start=1996
-  _globals['_BATCHMETRICS']._serialized_end=2078
-  _globals['_BATCHRESPONSE']._serialized_start=2080
-  _globals['_BATCHRESPONSE']._serialized_end=2179
-  _globals['_SESSIONREQUEST']._serialized_start=2181
-  _globals['_SESSIONREQUEST']._serialized_end=2217
-  _globals['_TRACKSTATE']._serialized_start=2220
-  _globals['_TRACKSTATE']._serialized_end=2393
-  _globals['_SESSIONSTATE']._serialized_start=2396
-  _globals['_SESSIONSTATE']._serialized_end=2555
-  _globals['_DELETESESSIONRESPONSE']._serialized_start=2557
-  _globals['_DELETESESSIONRESPONSE']._serialized_end=2580
-  _globals['_PREDICTOR']._serialized_start=2583
-  _globals['_PREDICTOR']._serialized_end=2934
+  _globals['_SCENEOPTIONS']._serialized_end=559
+  _globals['_SNAPSHOTAGENT']._serialized_start=561
+  _globals['_SNAPSHOTAGENT']._serialized_end=625
+  _globals['_SNAPSHOT']._serialized_start=628
+  _globals['_SNAPSHOT']._serialized_end=763
+  _globals['_OBSERVATION']._serialized_start=765
+  _globals['_OBSERVATION']._serialized_end=811
+  _globals['_HISTORYAGENT']._serialized_start=813
+  _globals['_HISTORYAGENT']._serialized_end=881
+  _globals['_PREDICTREQUEST']._serialized_start=884
+  _globals['_PREDICTREQUEST']._serialized_end=1023
+  _globals['_FUTURE']._serialized_start=1025
+  _globals['_FUTURE']._serialized_end=1083
+  _globals['_BATCHSCENE']._serialized_start=1085
+  _globals['_BATCHSCENE']._serialized_end=1176
+  _globals['_BATCHREQUEST']._serialized_start=1178
+  _globals['_BATCHREQUEST']._serialized_end=1232
+  _globals['_FORCESERIES']._serialized_start=1235
+  _globals['_FORCESERIES']._serialized_end=1425
+  _globals['_GOAL']._serialized_start=1427
+  _globals['_GOAL']._serialized_end=1529
+  _globals['_MODE']._serialized_start=1531
+  _globals['_MODE']._serialized_end=1638
+  _globals['_AGENTPREDICTION']._serialized_start=1641
+  _globals['_AGENTPREDICTION']._serialized_end=2044
+  _globals['_MODELINFO']._serialized_start=2046
+  _globals['_MODELINFO']._serialized_end=2104
+  _globals['_PREDICTION']._serialized_start=2107
+  _globals['_PREDICTION']._serialized_end=2275
+  _globals['_BATCHMETRICS']._serialized_start=2278
+  _globals['_BATCHMETRICS']._serialized_end=2428
+  _globals['_BATCHRESPONSE']._serialized_start=2431
+  _globals['_BATCHRESPONSE']._serialized_end=2579
+  _globals['_SESSIONREQUEST']._serialized_start=2581
+  _globals['_SESSIONREQUEST']._serialized_end=2617
+  _globals['_TRACKSTATE']._serialized_start=2620
+  _globals['_TRACKSTATE']._serialized_end=2793
+  _globals['_SESSIONSTATE']._serialized_start=2796
+  _globals['_SESSIONSTATE']._serialized_end=2955
+  _globals['_DELETESESSIONRESPONSE']._serialized_start=2957
+  _globals['_DELETESESSIONRESPONSE']._serialized_end=2980
+  _globals['_PREDICTOR']._serialized_start=2983
+  _globals['_PREDICTOR']._serialized_end=3334
 # @@protoc_insertion_point(module_scope)

@@ -45,20 +45,22 @@ class Group(_message.Message):
     def __init__(self, ids: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class SceneOptions(_message.Message):
-    __slots__ = ("groups", "obstacles", "destinations", "horizon_steps", "modules", "frame_id")
+    __slots__ = ("groups", "obstacles", "destinations", "horizon_steps", "modules", "frame_id", "modes")
     GROUPS_FIELD_NUMBER: _ClassVar[int]
     OBSTACLES_FIELD_NUMBER: _ClassVar[int]
     DESTINATIONS_FIELD_NUMBER: _ClassVar[int]
     HORIZON_STEPS_FIELD_NUMBER: _ClassVar[int]
     MODULES_FIELD_NUMBER: _ClassVar[int]
     FRAME_ID_FIELD_NUMBER: _ClassVar[int]
+    MODES_FIELD_NUMBER: _ClassVar[int]
     groups: _containers.RepeatedCompositeFieldContainer[Group]
     obstacles: Obstacles
     destinations: _containers.RepeatedCompositeFieldContainer[Point]
     horizon_steps: int
     modules: _containers.RepeatedScalarFieldContainer[str]
     frame_id: str
-    def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ...) -> None: ...
+    modes: int
+    def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ..., modes: _Optional[int] = ...) -> None: ...
 
 class SnapshotAgent(_message.Message):
     __slots__ = ("id", "position")
@@ -154,8 +156,18 @@ class Goal(_message.Message):
     probability: float
     def __init__(self, position: _Optional[_Union[Point, _Mapping]] = ..., direction: _Optional[_Union[Point, _Mapping]] = ..., probability: _Optional[float] = ...) -> None: ...
 
+class Mode(_message.Message):
+    __slots__ = ("probability", "trajectory", "forces")
+    PROBABILITY_FIELD_NUMBER: _ClassVar[int]
+    TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
+    FORCES_FIELD_NUMBER: _ClassVar[int]
+    probability: float
+    trajectory: _containers.RepeatedCompositeFieldContainer[Point]
+    forces: ForceSeries
+    def __init__(self, probability: _Optional[float] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ...) -> None: ...
+
 class AgentPrediction(_message.Message):
-    __slots__ = ("id", "status", "needs", "trajectory", "forces", "goal", "ade_m", "fde_m")
+    __slots__ = ("id", "status", "needs", "trajectory", "forces", "goal", "ade_m", "fde_m", "modes", "mode_remainder", "min_ade_m", "min_fde_m")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     NEEDS_FIELD_NUMBER: _ClassVar[int]
@@ -164,6 +176,10 @@ class AgentPrediction(_message.Message):
     GOAL_FIELD_NUMBER: _ClassVar[int]
     ADE_M_FIELD_NUMBER: _ClassVar[int]
     FDE_M_FIELD_NUMBER: _ClassVar[int]
+    MODES_FIELD_NUMBER: _ClassVar[int]
+    MODE_REMAINDER_FIELD_NUMBER: _ClassVar[int]
+    MIN_ADE_M_FIELD_NUMBER: _ClassVar[int]
+    MIN_FDE_M_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: str
     needs: str
@@ -172,7 +188,11 @@ class AgentPrediction(_message.Message):
     goal: Goal
     ade_m: float
     fde_m: float
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., needs: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., ade_m: _Optional[float] = ..., fde_m: _Optional[float] = ...) -> None: ...
+    modes: _containers.RepeatedCompositeFieldContainer[Mode]
+    mode_remainder: float
+    min_ade_m: float
+    min_fde_m: float
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., needs: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., ade_m: _Optional[float] = ..., fde_m: _Optional[float] = ..., modes: _Optional[_Iterable[_Union[Mode, _Mapping]]] = ..., mode_remainder: _Optional[float] = ..., min_ade_m: _Optional[float] = ..., min_fde_m: _Optional[float] = ...) -> None: ...
 
 class ModelInfo(_message.Message):
     __slots__ = ("name", "version", "sha256")
@@ -201,22 +221,28 @@ class Prediction(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ...) -> None: ...
 
 class BatchMetrics(_message.Message):
-    __slots__ = ("ade", "fde", "agents")
+    __slots__ = ("ade", "fde", "agents", "min_ade", "min_fde")
     ADE_FIELD_NUMBER: _ClassVar[int]
     FDE_FIELD_NUMBER: _ClassVar[int]
     AGENTS_FIELD_NUMBER: _ClassVar[int]
+    MIN_ADE_FIELD_NUMBER: _ClassVar[int]
+    MIN_FDE_FIELD_NUMBER: _ClassVar[int]
     ade: float
     fde: float
     agents: int
-    def __init__(self, ade: _Optional[float] = ..., fde: _Optional[float] = ..., agents: _Optional[int] = ...) -> None: ...
+    min_ade: float
+    min_fde: float
+    def __init__(self, ade: _Optional[float] = ..., fde: _Optional[float] = ..., agents: _Optional[int] = ..., min_ade: _Optional[float] = ..., min_fde: _Optional[float] = ...) -> None: ...
 
 class BatchResponse(_message.Message):
-    __slots__ = ("results", "metrics")
+    __slots__ = ("results", "metrics", "scene_metrics")
     RESULTS_FIELD_NUMBER: _ClassVar[int]
     METRICS_FIELD_NUMBER: _ClassVar[int]
+    SCENE_METRICS_FIELD_NUMBER: _ClassVar[int]
     results: _containers.RepeatedCompositeFieldContainer[Prediction]
     metrics: BatchMetrics
-    def __init__(self, results: _Optional[_Iterable[_Union[Prediction, _Mapping]]] = ..., metrics: _Optional[_Union[BatchMetrics, _Mapping]] = ...) -> None: ...
+    scene_metrics: _containers.RepeatedCompositeFieldContainer[BatchMetrics]
+    def __init__(self, results: _Optional[_Iterable[_Union[Prediction, _Mapping]]] = ..., metrics: _Optional[_Union[BatchMetrics, _Mapping]] = ..., scene_metrics: _Optional[_Iterable[_Union[BatchMetrics, _Mapping]]] = ...) -> None: ...
 
 class SessionRequest(_message.Message):
     __slots__ = ("session_id",)

@@ -1,0 +1,29 @@
+"""The mode calibration's fit recovers the softmax that generated which candidate was best."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sfmgnet.goals.modes import ModeCalibration
+from sfmgnet.train.mode_calibration import fit_mode_calibration
+
+
+def test_the_fit_recovers_the_generating_softmax():
+    rng = np.random.default_rng(0)
+    truth = ModeCalibration((0.0, 0.8, 0.3, -0.2, -0.6, -1.0), 0.6)
+    ranked_mu = -np.sort(-rng.dirichlet(np.ones(5) * 0.7, 40_000), axis=1)
+    probability = truth.probabilities(ranked_mu)
+    best = (probability.cumsum(1) > rng.random((len(probability), 1))).argmax(1)
+    ade = rng.uniform(1.0, 2.0, probability.shape)
+    ade[np.arange(len(best)), best] = 0.5  # the drawn candidate is the closest
+    fitted = fit_mode_calibration(ade, ranked_mu)
+    np.testing.assert_allclose(fitted.rank_logits, truth.rank_logits, atol=0.08)
+    assert abs(fitted.log_mu_weight - truth.log_mu_weight) < 0.05
+    # Calibrated in the sense the evaluation checks: predicted against observed by bin.
+    p = fitted.probabilities(ranked_mu)
+    is_best = np.zeros_like(p, bool)
+    is_best[np.arange(len(best)), best] = True
+    for low in np.arange(0.0, 1.0, 0.1):
+        members = (p >= low) & (p < low + 0.1)
+        if members.sum() >= 1000:
+            assert abs(p[members].mean() - is_best[members].mean()) < 0.02
