@@ -11,7 +11,8 @@ TORCH_SPEC ?= torch==2.13.0
 STAMP := $(VENV)/.installed
 SERVE_STAMP := $(VENV)/.installed-serve
 
-.PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-load train-real loso \
+.PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
+	train-real loso \
 	loso-modes \
 	export openapi clean
 
@@ -53,6 +54,10 @@ bench-engine: $(STAMP)
 
 bench-service: $(STAMP)
 	$(BIN)/python benchmarks/bench_service.py --seconds 15
+
+# A planner's cycle over HTTP: plain, 5 modes, the robot's plan, 8 candidate plans.
+bench-planner: $(STAMP)
+	$(BIN)/python benchmarks/bench_planner.py
 
 # Needs redis-server on PATH for the Redis rows; run it again with
 # ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.

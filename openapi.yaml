@@ -797,7 +797,10 @@ components:
           enum:
           - predicted
           - warming_up
+          - planned
           title: Status
+          description: 'planned: the agent follows its plan (`trajectory` is the plan;
+            no forces)'
         needs:
           anyOf:
           - type: string
@@ -1025,6 +1028,31 @@ components:
             maxLength: 128
           - type: 'null'
           title: Frame Id
+        plans:
+          items:
+            $ref: '#/components/schemas/PlanIn'
+          type: array
+          title: Plans
+          description: 'agents whose future is known (the robot''s own plan): they
+            move along it, everyone else reacts to them through the same pedestrian
+            force, and they need no history beyond their position now'
+        candidates:
+          items:
+            $ref: '#/components/schemas/CandidateIn'
+          type: array
+          maxItems: 16
+          title: Candidates
+          description: 'alternative plans for the same scene, answered in the same
+            engine call: each with everyone''s predicted futures under it and how
+            close it comes to them'
+        clearance_m:
+          type: number
+          maximum: 100.0
+          exclusiveMinimum: 0.0
+          title: Clearance M
+          description: '[m] a candidate''s `first_step_within_clearance` is the first
+            step some predicted person is closer than this'
+          default: 0.5
         timestamp:
           anyOf:
           - type: number
@@ -1061,6 +1089,68 @@ components:
       required:
       - agents
       title: BatchScene
+    CandidateIn:
+      properties:
+        plans:
+          items:
+            $ref: '#/components/schemas/PlanIn'
+          type: array
+          minItems: 1
+          title: Plans
+      additionalProperties: false
+      type: object
+      required:
+      - plans
+      title: CandidateIn
+      description: 'One alternative the caller weighs: these plans (on top of the
+        request''s `plans`, a
+
+        candidate''s plan of the same id replacing it).'
+    CandidateOut:
+      properties:
+        agents:
+          items:
+            $ref: '#/components/schemas/AgentPrediction'
+          type: array
+          title: Agents
+          description: 'each agent''s `trajectory` under this plan (forces and goals:
+            the request''s own answer)'
+        min_distance_m:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Min Distance M
+          description: 'smallest predicted distance between a planned agent and any
+            person over the horizon [m] (null: nobody predicted)'
+        closest_agent:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Closest Agent
+          description: the person at that distance
+        closest_step:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Closest Step
+          description: its horizon step, 0-based
+        first_step_within_clearance:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: First Step Within Clearance
+          description: 'first step (0-based) with a person closer than `clearance_m`;
+            null: none'
+      type: object
+      required:
+      - agents
+      - min_distance_m
+      - closest_agent
+      - closest_step
+      - first_step_within_clearance
+      title: CandidateOut
+      description: Everyone's predicted futures under one candidate plan, and how
+        close it comes.
     Circle:
       properties:
         center:
@@ -1255,6 +1345,41 @@ components:
       additionalProperties: false
       type: object
       title: ObstaclesIn
+    PlanIn:
+      properties:
+        id:
+          type: string
+          maxLength: 64
+          minLength: 1
+          title: Id
+          description: an agent of the request (the robot, or any agent the caller
+            controls)
+        trajectory:
+          items:
+            prefixItems:
+            - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
+            - type: number
+              maximum: 1000000.0
+              minimum: -1000000.0
+            type: array
+            maxItems: 2
+            minItems: 2
+          type: array
+          maxItems: 12
+          minItems: 1
+          title: Trajectory
+          description: its positions every 0.4 s from now on [m], exactly `horizon_steps`
+            of them, none faster than 15 m/s from the one before (the first from the
+            agent's position now)
+      additionalProperties: false
+      type: object
+      required:
+      - id
+      - trajectory
+      title: PlanIn
+      description: 'A known future: the agent moves along it instead of being predicted.'
     PredictRequest:
       properties:
         groups:
@@ -1323,6 +1448,31 @@ components:
             maxLength: 128
           - type: 'null'
           title: Frame Id
+        plans:
+          items:
+            $ref: '#/components/schemas/PlanIn'
+          type: array
+          title: Plans
+          description: 'agents whose future is known (the robot''s own plan): they
+            move along it, everyone else reacts to them through the same pedestrian
+            force, and they need no history beyond their position now'
+        candidates:
+          items:
+            $ref: '#/components/schemas/CandidateIn'
+          type: array
+          maxItems: 16
+          title: Candidates
+          description: 'alternative plans for the same scene, answered in the same
+            engine call: each with everyone''s predicted futures under it and how
+            close it comes to them'
+        clearance_m:
+          type: number
+          maximum: 100.0
+          exclusiveMinimum: 0.0
+          title: Clearance M
+          description: '[m] a candidate''s `first_step_within_clearance` is the first
+            step some predicted person is closer than this'
+          default: 0.5
         timestamp:
           anyOf:
           - type: number
@@ -1365,6 +1515,14 @@ components:
             $ref: '#/components/schemas/AgentPrediction'
           type: array
           title: Agents
+        candidates:
+          anyOf:
+          - items:
+              $ref: '#/components/schemas/CandidateOut'
+            type: array
+          - type: 'null'
+          title: Candidates
+          description: one per request candidate, in order
       type: object
       required:
       - timestamp
@@ -1496,6 +1654,31 @@ components:
             maxLength: 128
           - type: 'null'
           title: Frame Id
+        plans:
+          items:
+            $ref: '#/components/schemas/PlanIn'
+          type: array
+          title: Plans
+          description: 'agents whose future is known (the robot''s own plan): they
+            move along it, everyone else reacts to them through the same pedestrian
+            force, and they need no history beyond their position now'
+        candidates:
+          items:
+            $ref: '#/components/schemas/CandidateIn'
+          type: array
+          maxItems: 16
+          title: Candidates
+          description: 'alternative plans for the same scene, answered in the same
+            engine call: each with everyone''s predicted futures under it and how
+            close it comes to them'
+        clearance_m:
+          type: number
+          maximum: 100.0
+          exclusiveMinimum: 0.0
+          title: Clearance M
+          description: '[m] a candidate''s `first_step_within_clearance` is the first
+            step some predicted person is closer than this'
+          default: 0.5
         timestamp:
           type: number
           title: Timestamp

@@ -26,7 +26,8 @@ import onnx
 import torch
 
 from model_export.onnx_export import example_inputs, graph_for_card
-from sfmgnet.engine import Engine, SceneInput, usable_cpus
+from sfmgnet.cpus import usable_cpus
+from sfmgnet.engine import Engine, SceneInput
 from sfmgnet.engine_contract import INPUT_NAMES
 
 INTERNAL_STEPS = 48

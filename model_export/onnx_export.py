@@ -40,7 +40,7 @@ OPSET = 17
 
 class RolloutGraph(nn.Module):
     """The exported function: (window, agent_mask, goal, group_id, segments, segment_mask,
-    circles, circle_mask, module_mask) → (positions, velocities, forces).
+    circles, circle_mask, module_mask, plan, plan_mask) → (positions, velocities, forces).
 
     ``evaluate_every``: internal 0.1 s steps per network evaluation (see
     :func:`sfmgnet.nn.rollout.network_rollout`); a graph's card records it.
@@ -55,11 +55,13 @@ class RolloutGraph(nn.Module):
 
     def forward(self, window: Tensor, agent_mask: Tensor, goal: Tensor, group_id: Tensor,
                 segments: Tensor, segment_mask: Tensor, circles: Tensor, circle_mask: Tensor,
-                module_mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+                module_mask: Tensor, plan: Tensor, plan_mask: Tensor
+                ) -> tuple[Tensor, Tensor, Tensor]:
         result = network_rollout(self.net, window, agent_mask, goal, group_id,
                                  Obstacles(segments, segment_mask, circles, circle_mask),
                                  module_mask, self.params,
-                                 evaluate_every=self.evaluate_every)
+                                 evaluate_every=self.evaluate_every, plan=plan,
+                                 plan_mask=plan_mask)
         return result.positions, result.velocities, result.forces
 
 
@@ -85,6 +87,11 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
     agent_mask = np.ones((n_scenes, n_agents), dtype=bool)
     if n_agents > 1:  # some padding
         agent_mask[:, -1] = rng.random(n_scenes) < 0.7
+    # A fifth of the agents follow a plan: a turn at their own speed from where they are.
+    turn = angle + rng.uniform(-1.0, 1.0, angle.shape) * np.linspace(0, 1, HORIZON_STEPS)[
+        None, None, :, None]
+    steps = np.concatenate([np.cos(turn), np.sin(turn)], axis=-1) * speed * OUTPUT_STEP_S
+    plan = window[:, :, -1:] + np.cumsum(steps, axis=2)
     return {
         "window": window.astype(np.float64),
         "agent_mask": agent_mask,
@@ -95,6 +102,8 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
         "circles": circles.astype(np.float64),
         "circle_mask": rng.random((n_scenes, n_circles)) < 0.9,
         "module_mask": np.ones(4, dtype=np.float64),
+        "plan": plan.astype(np.float64),
+        "plan_mask": rng.random((n_scenes, n_agents)) < 0.2,
     }
 
 

@@ -33,7 +33,8 @@ from service.redis_store import RedisSessionStore
 from service.routes import operations, prediction, sessions
 from service.session_store import MemorySessionStore, SessionStore
 from service.settings import Settings
-from sfmgnet.engine import Engine, allowed_cpus, set_thread_cpus
+from sfmgnet.cpus import allowed_cpus, set_thread_cpus
+from sfmgnet.engine import Engine
 
 logger = logging.getLogger("service")
 DESCRIPTION = ("Pedestrian trajectory prediction with a physics-informed network (social force "

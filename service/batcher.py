@@ -20,7 +20,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from sfmgnet.engine import SceneInput, ScenePrediction, set_thread_cpus
+from sfmgnet.cpus import set_thread_cpus
+from sfmgnet.engine import SceneInput, ScenePrediction
 
 logger = logging.getLogger(__name__)
 

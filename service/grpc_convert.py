@@ -32,7 +32,18 @@ def options_json(options: pb.SceneOptions) -> dict[str, Any]:
         body["frame_id"] = options.frame_id
     if options.modes:
         body["modes"] = options.modes
+    if options.plans:
+        body["plans"] = [_plan_json(plan) for plan in options.plans]
+    if options.candidates:
+        body["candidates"] = [{"plans": [_plan_json(p) for p in c.plans]}
+                              for c in options.candidates]
+    if options.HasField("clearance_m"):
+        body["clearance_m"] = options.clearance_m
     return body
+
+
+def _plan_json(plan: pb.Plan) -> dict[str, Any]:
+    return {"id": plan.id, "trajectory": [_xy(p) for p in plan.trajectory]}
 
 
 def snapshot_json(snapshot: pb.Snapshot) -> dict[str, Any]:
@@ -69,7 +80,12 @@ def scene_options(body: dict[str, Any]) -> pb.SceneOptions:
     options = pb.SceneOptions(groups=[pb.Group(ids=g) for g in body.get("groups", [])],
                               destinations=[_point(d) for d in body.get("destinations", [])],
                               horizon_steps=body.get("horizon_steps", 0),
-                              modules=body.get("modules", []), modes=body.get("modes", 0))
+                              modules=body.get("modules", []), modes=body.get("modes", 0),
+                              plans=[_plan(p) for p in body.get("plans", [])],
+                              candidates=[pb.Candidate(plans=[_plan(p) for p in c["plans"]])
+                                          for c in body.get("candidates", [])])
+    if body.get("clearance_m") is not None:
+        options.clearance_m = body["clearance_m"]
     if body.get("obstacles") is not None:
         obstacles = body["obstacles"]
         options.obstacles.CopyFrom(pb.Obstacles(
@@ -80,6 +96,10 @@ def scene_options(body: dict[str, Any]) -> pb.SceneOptions:
     if body.get("frame_id") is not None:
         options.frame_id = body["frame_id"]
     return options
+
+
+def _plan(body: dict[str, Any]) -> pb.Plan:
+    return pb.Plan(id=body["id"], trajectory=[_point(p) for p in body["trajectory"]])
 
 
 def snapshot_message(session_id: str, body: dict[str, Any]) -> pb.Snapshot:
@@ -119,8 +139,24 @@ def _goal(goal: dict[str, Any] | None) -> pb.Goal | None:
 
 
 def prediction_proto(body: dict[str, Any]) -> pb.Prediction:
+    model = body["model"]
+    candidates = []
+    for candidate in body.get("candidates") or []:
+        message = pb.CandidatePrediction(agents=_agents_proto(candidate["agents"]))
+        for key in ("min_distance_m", "closest_agent", "closest_step",
+                    "first_step_within_clearance"):
+            if candidate.get(key) is not None:
+                setattr(message, key, candidate[key])
+        candidates.append(message)
+    return pb.Prediction(session_id=body.get("session_id") or "", timestamp=body["timestamp"],
+                         step_s=body["step_s"], frame_id=body.get("frame_id") or "",
+                         model=pb.ModelInfo(**model), agents=_agents_proto(body["agents"]),
+                         candidates=candidates)
+
+
+def _agents_proto(bodies: list[dict[str, Any]]) -> list[pb.AgentPrediction]:
     agents = []
-    for agent in body["agents"]:
+    for agent in bodies:
         forces = agent.get("forces") or {}
         message = pb.AgentPrediction(
             id=agent["id"], status=agent["status"], needs=agent.get("needs") or "",
@@ -136,10 +172,7 @@ def prediction_proto(body: dict[str, Any]) -> pb.Prediction:
             if agent.get(key) is not None:
                 setattr(message, key, agent[key])
         agents.append(message)
-    model = body["model"]
-    return pb.Prediction(session_id=body.get("session_id") or "", timestamp=body["timestamp"],
-                         step_s=body["step_s"], frame_id=body.get("frame_id") or "",
-                         model=pb.ModelInfo(**model), agents=agents)
+    return agents
 
 
 def session_proto(body: dict[str, Any]) -> pb.SessionState:

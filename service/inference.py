@@ -8,26 +8,26 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import orjson
 
-from service.schemas import GoalOut, ModelInfo, ObstaclesIn
-from sfmgnet.config import GoalConfig
+from service.schemas import GoalOut, ModelInfo, ObstaclesIn, PlanIn
 from sfmgnet.contract import (
     ANNOTATION_STEP_S,
     GOAL_DISTANCE_M,
     HEADING_SPAN_S,
+    HORIZON_STEPS,
     MODULE_NAMES,
     PREDICTED_FORCES,
 )
 from sfmgnet.engine import SceneInput, ScenePrediction
 from sfmgnet.goals.modes import GoalModes, ModeCalibration, goal_modes, mode_candidates
-from sfmgnet.goals.tracker import GoalEstimate, GoalTracker
+from sfmgnet.goals.tracker import GoalEstimate
+from sfmgnet.plans import full_horizon_plan, plan_clearance
 from sfmgnet.tracks import MIN_OBSERVATIONS, heading_directions, resample_windows
 
 
@@ -60,13 +60,48 @@ def obstacle_arrays(obstacles: ObstaclesIn | None) -> tuple[np.ndarray, np.ndarr
 @dataclass(frozen=True)
 class SceneRequest:
     """What :func:`build_scenes` needs of one scene: its ready tracks at ``now_s``, its groups
-    and obstacles, and the goal estimate of those tracks (or None)."""
+    and obstacles, the goal estimate of those tracks (or None), and the plans of the agents
+    that follow one (id → (12, 2) [m], :func:`plan_arrays`)."""
 
     tracks: Sequence[Track]
     now_s: float
     groups: Sequence[Sequence[str]]
     obstacles: ObstaclesIn | None
     estimate: GoalEstimate | None
+    plans: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+
+
+def plan_arrays(plans: Sequence[PlanIn], replaced: Sequence[PlanIn] = ()
+                ) -> dict[str, np.ndarray]:
+    """Validated plans as the graph's full-horizon arrays by agent id; ``replaced`` (a
+    candidate's plans) win over ``plans`` for the same id."""
+    merged = {plan.id: plan for plan in plans} | {plan.id: plan for plan in replaced}
+    return {i: full_horizon_plan(np.asarray(plan.trajectory)) for i, plan in merged.items()}
+
+
+def planned_tracks(tracks: Sequence[Track], planned: Sequence[str]) -> list[Track]:
+    """``tracks`` with each planned agent ready however little it was seen: one observed once
+    gets a second, at rest 0.4 s before (its plan, not its past, moves it)."""
+    ids = set(planned)
+    out = []
+    for track in tracks:
+        if track.id in ids and len(track.times_s) < MIN_OBSERVATIONS:
+            track = Track(track.id, np.concatenate([track.times_s - ANNOTATION_STEP_S,
+                                                    track.times_s]),
+                          np.concatenate([track.positions, track.positions]))
+        out.append(track)
+    return out
+
+
+def with_plans(scene: SceneInput, tracks: Sequence[Track], plans: dict[str, np.ndarray]
+               ) -> SceneInput:
+    """``scene`` (of ``tracks``, in order) with ``plans`` as its plan inputs."""
+    plan = np.zeros((scene.n_agents, HORIZON_STEPS, 2))
+    plan_mask = np.zeros(scene.n_agents, bool)
+    for row, track in enumerate(tracks):
+        if track.id in plans:
+            plan[row], plan_mask[row] = plans[track.id], True
+    return dataclasses.replace(scene, plan=plan, plan_mask=plan_mask)
 
 
 def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
@@ -107,8 +142,10 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
         group_of = {member: g for g, members in enumerate(request.groups) for member in members}
         group_id = np.array([group_of.get(t.id, -1) for t in request.tracks], dtype=np.int64)
         segments, circles = obstacle_arrays(request.obstacles)
-        scenes.append(SceneInput(window, window[:, -1] + GOAL_DISTANCE_M * direction, group_id,
-                                 segments, circles))
+        scene = SceneInput(window, window[:, -1] + GOAL_DISTANCE_M * direction, group_id,
+                           segments, circles)
+        scenes.append(with_plans(scene, request.tracks, request.plans) if request.plans
+                      else scene)
     return scenes
 
 
@@ -173,8 +210,8 @@ def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
 
 
 def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, horizon: int,
-               estimate: GoalEstimate | None, found_modes: SceneModes | None = None
-               ) -> list[dict[str, Any]]:
+               estimate: GoalEstimate | None, found_modes: SceneModes | None = None,
+               planned: Collection[str] = ()) -> list[dict[str, Any]]:
     """The response's agents (:class:`AgentPrediction` bodies), in ``tracks`` order: the ready
     ones are the rows of ``prediction`` in order, the others warming up.
 
@@ -208,6 +245,10 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
             out.append(warming_up(track.id, len(track.times_s)))
             continue
         trajectory, forces = next(rows)
+        if track.id in planned:  # its plan, as the rollout followed it
+            out.append(_agent(track.id, "planned", None, trajectory, None, goal))
+            row += 1
+            continue
         agent = _agent(track.id, "predicted", None, trajectory,
                        dict(zip(PREDICTED_FORCES, forces, strict=True)), goal)
         if found_modes is not None:
@@ -215,6 +256,27 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
         row += 1
         out.append(agent)
     return out
+
+
+def candidate_out(tracks: Sequence[Track], prediction: ScenePrediction, horizon: int,
+                  estimate: GoalEstimate | None, planned: Collection[str], clearance_m: float
+                  ) -> dict[str, Any]:
+    """A :class:`CandidateOut` body: everyone's futures under one candidate plan (their
+    trajectories: a planner weighing eight plans needs no eight sets of forces, 0.5 MB of
+    JSON for 21 agents) and its clearance (sfmgnet.plans) over the ``horizon`` steps
+    returned."""
+    ready = [t for t in tracks if t.ready]
+    is_planned = np.array([t.id in planned for t in ready], bool)
+    found = plan_clearance(prediction.positions[:, :horizon], is_planned, clearance_m)
+    nobody = found.closest_person < 0
+    agents = agents_out(tracks, prediction, horizon, None, planned=planned)
+    for agent in agents:  # trajectories only: forces and goals are the request's own answer
+        agent["forces"] = None
+    return {"agents": agents,
+            "min_distance_m": None if nobody else found.min_distance_m,
+            "closest_agent": None if nobody else ready[found.closest_person].id,
+            "closest_step": None if nobody else found.closest_step,
+            "first_step_within_clearance": found.first_step_within}
 
 
 def _agent(agent_id: str, status: str, needs: str | None, trajectory: np.ndarray | None,
@@ -227,11 +289,12 @@ def _agent(agent_id: str, status: str, needs: str | None, trajectory: np.ndarray
 
 
 def prediction_body(timestamp: float, agents: list[dict[str, Any]], model: ModelInfo,
-                    session_id: str | None = None, frame_id: str | None = None
-                    ) -> dict[str, Any]:
+                    session_id: str | None = None, frame_id: str | None = None,
+                    candidates: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """A :class:`PredictionResponse` body."""
     return {"session_id": session_id, "timestamp": timestamp, "step_s": ANNOTATION_STEP_S,
-            "frame_id": frame_id, "model": model.model_dump(), "agents": agents}
+            "frame_id": frame_id, "model": model.model_dump(), "agents": agents,
+            "candidates": candidates}
 
 
 def json_bytes(body: dict[str, Any]) -> bytes:
@@ -244,105 +307,6 @@ def warming_up(agent_id: str, observations: int) -> dict[str, Any]:
     return _agent(agent_id, "warming_up",
                   f"{missing} more observation{'s' if missing > 1 else ''} (at least "
                   f"{MIN_OBSERVATIONS} positions at distinct times)", None, None, None)
-
-
-class SceneHistoryError(ValueError):
-    """The histories of scene ``index`` cannot be fed to a goal tracker."""
-
-    def __init__(self, index: int, message: str) -> None:
-        super().__init__(message)
-        self.index = index
-
-
-#: Histories are aligned on their scene's last observation and rounded to this [s], so that
-#: scenes observed on the same schedule share one tracker update per step.
-_ALIGNED_TIME_DECIMALS = 6
-
-
-def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
-                   config: GoalConfig) -> list[GoalEstimate | None]:
-    """The IMM goal estimate of every track of every scene from its history alone (stateless
-    prediction and batch scoring); None for a scene where a track was forgotten on the way.
-
-    Each scene is what a fresh tracker fed its observations in time order gives, but all scenes
-    with the same destinations share one tracker, their times shifted so that each scene ends
-    at 0: one update then advances the tracks of every scene observed at that step, instead of
-    one update per scene and step (a batch of 50 scenes × 20 walkers × 4 observations: 4
-    updates of 1000 tracks instead of 200 of 20). Tracks advance by their own time since last
-    seen, so the shift does not change them beyond rounding the times to 1 µs, and a scene's
-    stale tracks are dropped only at that scene's own observation times, as its own tracker
-    would.
-
-    Args:
-        scenes: per scene, its tracks (each with at least one observation) and destinations.
-
-    Raises:
-        SceneHistoryError: naming the first scene whose observations a tracker refuses.
-    """
-    estimates: list[GoalEstimate | None] = [None] * len(scenes)
-    by_destinations: dict[tuple[tuple[float, ...], ...], list[int]] = {}
-    for index, (_, destinations) in enumerate(scenes):
-        by_destinations.setdefault(tuple(map(tuple, destinations)), []).append(index)
-    for destinations, members in by_destinations.items():
-        try:
-            found = _group_estimates(scenes, members, destinations, config)
-        except ValueError as error:
-            # Which scene was refused: each alone (a batch with a bad scene is rare).
-            if len(members) == 1:
-                raise SceneHistoryError(members[0], str(error)) from error
-            for s in members:
-                try:
-                    _group_estimates(scenes, [s], destinations, config)
-                except ValueError as alone:
-                    raise SceneHistoryError(s, str(alone)) from alone
-            raise
-        for s, estimate in zip(members, found, strict=True):
-            estimates[s] = estimate
-    return estimates
-
-
-def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
-                     members: Sequence[int], destinations: Sequence[Sequence[float]],
-                     config: GoalConfig) -> list[GoalEstimate | None]:
-    """:func:`goal_estimates` of ``members``, scenes with the same ``destinations``, through
-    one tracker.
-
-    Raises:
-        ValueError: the tracker refused an observation.
-    """
-    keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
-    # Every observation of the group as flat arrays, ordered by aligned time: the loop below
-    # then runs once per distinct time, not once per observation.
-    tracks = [t for s in members for t in scenes[s][0]]
-    ends = [max(float(t.times_s[-1]) for t in scenes[s][0]) for s in members]
-    counts = np.array([len(t.times_s) for t in tracks])
-    scene_of_track = np.repeat(members, [len(scenes[s][0]) for s in members])
-    end_of_track = np.repeat(ends, [len(scenes[s][0]) for s in members])
-    times = np.round(np.concatenate([t.times_s for t in tracks])
-                     - np.repeat(end_of_track, counts), _ALIGNED_TIME_DECIMALS)
-    positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
-    key_of = np.repeat(np.array([k for s in members for k in keys[s]], dtype=object), counts)
-    scene_of = np.repeat(scene_of_track, counts)
-    order = np.argsort(times, kind="stable")
-    distinct, starts = np.unique(times[order], return_index=True)
-    tracker = GoalTracker(dataclasses.replace(config, forget_after_s=math.inf),
-                          list(destinations) or None)
-    for t, lo, hi in zip(distinct.tolist(), starts, [*starts[1:], len(order)], strict=True):
-        seen = order[lo:hi]
-        tracker.update(key_of[seen].tolist(), positions[seen], t, forget=False)
-        # Forget as each scene's own tracker would: at its own observation times.
-        observed = np.unique(scene_of[seen]).tolist()
-        tracker.forget(t, among=[k for s in observed for k in keys[s]],
-                       after_s=config.forget_after_s)
-    # One estimate of every scene whose tracks all survived, then each scene's rows of it.
-    complete = (members if len(tracker) == len(tracks)
-                else [s for s in members if all(k in tracker for k in keys[s])])
-    everything = tracker.estimate([k for s in complete for k in keys[s]])
-    rows, start = {}, 0
-    for s in complete:
-        rows[s] = slice(start, start + len(keys[s]))
-        start += len(keys[s])
-    return [everything.take(rows[s]) if s in rows else None for s in members]
 
 
 def tracks_from(ids: Sequence[str], histories: Sequence[Sequence[Sequence[float]]]) -> list[Track]:

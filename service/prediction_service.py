@@ -23,6 +23,7 @@ from service.batch_scores import batch_metrics, score_agent
 from service.batcher import EngineBatcher
 from service.inference import SceneRequest, Track, tracks_from
 from service.problems import Problem, invalid, too_many_agents
+from service.scene_variants import SceneVariants, answer, plan_ids, scene_variants
 from service.schemas import (
     BatchRequest,
     ModelInfo,
@@ -40,6 +41,7 @@ from service.session_store import (
     apply_snapshot,
     new_session,
 )
+from service.stateless_goals import SceneHistoryError, goal_estimates
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, ScenePrediction
@@ -49,6 +51,8 @@ logger = logging.getLogger("service")
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
 EngineCallHook = Callable[[float, int, int], None]
 History = list[tuple[float, float, float]]  # [t [s], x [m], y [m]] rows
+#: A scene's response agents and candidates (:func:`service.scene_variants.answer`).
+Answer = tuple[list[dict[str, Any]], list[dict[str, Any]] | None]
 
 
 class PredictionService:
@@ -149,25 +153,21 @@ class PredictionService:
         20-agent snapshot)."""
         ids, positions = refusal(session, body)
         histories = session.histories_with(body.timestamp, ids, positions)
-        tracks = tracks_from(ids, histories)
+        tracks = inference.planned_tracks(tracks_from(ids, histories), plan_ids(body))
         obstacles = body.obstacles if body.obstacles is not None else session.obstacles
         scene_body = body.model_copy(update={"obstacles": obstacles})
         mask = inference.module_mask(body.modules)
         calibration = self.mode_calibration(engine, body.modes, "modes")
-        found_modes: inference.SceneModes | None = None
-        modes: Any = None
+        variants: SceneVariants | None = None
 
         def queued(estimate: Any) -> asyncio.Future[list[ScenePrediction]]:
-            nonlocal modes
+            nonlocal variants
             scene = self.scenes_of([self.scene_request(tracks, body.timestamp, scene_body,
                                                        estimate)], engine)[0]
-            scenes = [] if scene is None else [scene]
-            if scene is not None and calibration is not None:
-                ready = [i for i, t in enumerate(tracks) if t.ready]
-                copies, modes = inference.mode_scenes(scene, estimate.take(ready), body.modes,
-                                                      calibration)
-                scenes += copies  # one engine call: the single future and every mode
-            return self.engine_call(engine, scenes, mask)
+            if scene is None:
+                return self.engine_call(engine, [], mask)
+            variants = scene_variants(scene, tracks, estimate, body, calibration)
+            return self.engine_call(engine, variants.scenes, mask)  # one call for them all
 
         early = not self.reads_imm_goals(engine) and calibration is None
         pending = queued(None) if early else None
@@ -185,25 +185,21 @@ class PredictionService:
         finally:
             if pending is not None:  # a refusal or an error: drop what nobody will read
                 pending.cancel()  # (nothing once it is done)
-        if modes is not None:
-            found_modes = inference.SceneModes(modes, predictions[1:])
-        return inference.prediction_body(
-            body.timestamp,
-            inference.agents_out(tracks, predictions[0] if predictions else None,
-                                 body.horizon_steps, estimate, found_modes),
-            self.model_info(), session_id=session.session_id, frame_id=body.frame_id)
+        agents, candidates = answer(variants, predictions, tracks, estimate, body)
+        return inference.prediction_body(body.timestamp, agents, self.model_info(),
+                                         session_id=session.session_id,
+                                         frame_id=body.frame_id, candidates=candidates)
 
     # ------------------------------------------------------------------ stateless
     async def predict(self, body: PredictRequest) -> dict[str, Any]:
         """One scene whose agents bring their own histories."""
         engine = self.engine
         [(tracks, now)] = self.tracks_of([body], lambda _: "agents")
-        estimates, predictions, modes = await self.stateless_predictions(
-            [body], [(tracks, now)], lambda _: "agents", engine)
-        return inference.prediction_body(
-            now, inference.agents_out(tracks, predictions.get(0), body.horizon_steps,
-                                      estimates[0], modes.get(0)),
-            self.model_info(), frame_id=body.frame_id)
+        answers = await self.stateless_predictions([body], [(tracks, now)], lambda _: "agents",
+                                                   engine)
+        agents, candidates = answers[0]
+        return inference.prediction_body(now, agents, self.model_info(),
+                                         frame_id=body.frame_id, candidates=candidates)
 
     async def batch(self, body: BatchRequest) -> dict[str, Any]:
         """Many scenes in one batched engine call; with futures, each agent's ADE/FDE and
@@ -219,21 +215,20 @@ class PredictionService:
                     raise invalid(f"scenes[{s}].future.{agent_id}",
                                   f"{len(future)} positions, expected horizon_steps = "
                                   f"{scene_body.horizon_steps}")
-        estimates, predictions, modes = await self.stateless_predictions(
-            body.scenes, parsed, lambda s: f"scenes[{s}].agents", engine)
+        answers = await self.stateless_predictions(body.scenes, parsed,
+                                                   lambda s: f"scenes[{s}].agents", engine)
         model = self.model_info()
         results, scored, scene_metrics = [], [], []
-        for i, (scene_body, (tracks, now), estimate) in enumerate(
-                zip(body.scenes, parsed, estimates, strict=True)):
-            agents = inference.agents_out(tracks, predictions.get(i),
-                                          scene_body.horizon_steps, estimate, modes.get(i))
+        for scene_body, (_, now), (agents, candidates) in zip(body.scenes, parsed, answers,
+                                                              strict=True):
             scene_scored = [score_agent(agent, (scene_body.future or {}).get(agent["id"]))
                             for agent in agents]
             scene_scored = [a for a in scene_scored if a is not None]
             scored += scene_scored
             scene_metrics.append(batch_metrics(scene_scored))
             results.append(inference.prediction_body(now, agents, model,
-                                                     frame_id=scene_body.frame_id))
+                                                     frame_id=scene_body.frame_id,
+                                                     candidates=candidates))
         return {"results": results, "metrics": batch_metrics(scored),
                 "scene_metrics": scene_metrics}
 
@@ -257,23 +252,25 @@ class PredictionService:
     def estimates_of(self, bodies: Sequence[PredictRequest], tracks: list[list[Track]],
                      field_of: Callable[[int], str]) -> list[Any]:
         """The goal estimates of the scenes' histories (one tracker for all, see
-        :func:`service.inference.goal_estimates`); ``field_of(i)`` names scene i's agents."""
+        :func:`service.stateless_goals.goal_estimates`); ``field_of(i)`` names scene i's agents."""
         try:
-            return inference.goal_estimates(
+            return goal_estimates(
                 [(t, b.destinations) for t, b in zip(tracks, bodies, strict=True)],
                 self.goal_config)
-        except inference.SceneHistoryError as error:
+        except SceneHistoryError as error:
             raise invalid(field_of(error.index), str(error)) from error
 
     async def stateless_predictions(self, bodies: Sequence[PredictRequest],
                                     parsed: list[tuple[list[Track], float]],
                                     field_of: Callable[[int], str], engine: Engine
-                                    ) -> tuple[list[Any], dict[int, ScenePrediction],
-                                               dict[int, inference.SceneModes]]:
-        """The goal estimates of stateless scenes, the engine's prediction of each scene with
-        a ready track and the modes of those that ask for them (by scene index): one engine
-        call per module mask, running while the tracker goes through the histories unless the
-        graph reads IMM goals or a scene asks for modes (whose goals are the IMM's)."""
+                                    ) -> list[Answer]:
+        """Each stateless scene's answer (agents and candidates,
+        :func:`service.scene_variants.answer`), goals estimated from the histories: one
+        engine call per module mask for every scene's variants, running while the tracker
+        goes through the histories unless the graph reads IMM goals or a scene asks for modes
+        (whose goals are the IMM's)."""
+        parsed = [(inference.planned_tracks(tracks, plan_ids(body)), now)
+                  for body, (tracks, now) in zip(bodies, parsed, strict=True)]
         histories = [tracks for tracks, _ in parsed]
         calibrations = [self.mode_calibration(engine, body.modes, sibling(field_of(i), "modes"))
                         for i, body in enumerate(bodies)]
@@ -283,37 +280,28 @@ class PredictionService:
         built = self.scenes_of([self.scene_request(tracks, now, body, estimate) for
                                 body, (tracks, now), estimate in
                                 zip(bodies, parsed, estimates, strict=True)], engine)
+        variants = [None if scene is None else
+                    scene_variants(scene, histories[i], estimates[i], bodies[i],
+                                   calibrations[i]) for i, scene in enumerate(built)]
         masks = [inference.module_mask(body.modules) for body in bodies]
         pending: list[tuple[list[int], asyncio.Future[list[ScenePrediction]]]] = []
-        goal_modes: dict[int, Any] = {}
-        predictions: dict[int, ScenePrediction] = {}
-        found_modes: dict[int, inference.SceneModes] = {}
+        predictions: dict[int, list[ScenePrediction]] = {}
         try:
             for mask in set(masks):
-                picked = [i for i, scene in enumerate(built)
-                          if scene is not None and masks[i] == mask]
-                scenes = [built[i] for i in picked]
-                for i in picked:  # each scene's modes after all the single futures
-                    if (calibration := calibrations[i]) is not None:
-                        ready = [r for r, t in enumerate(histories[i]) if t.ready]
-                        copies, goal_modes[i] = inference.mode_scenes(
-                            built[i], estimates[i].take(ready), bodies[i].modes, calibration)
-                        scenes += copies
+                picked = [i for i, v in enumerate(variants) if v is not None and masks[i] == mask]
+                scenes = [scene for i in picked for scene in variants[i].scenes]  # type: ignore
                 pending.append((picked, self.engine_call(engine, scenes, mask)))
             if not estimates_first:
                 estimates = self.estimates_of(bodies, histories, field_of)
             for picked, future in pending:
                 answered = iter(await future)
-                # The single futures first (zip stops at picked's end, taking no mode).
-                predictions.update(zip(picked, answered, strict=False))
                 for i in picked:
-                    if i in goal_modes:
-                        found_modes[i] = inference.SceneModes(
-                            goal_modes[i], [next(answered) for _ in range(bodies[i].modes)])
+                    predictions[i] = [next(answered) for _ in variants[i].scenes]  # type: ignore
         finally:
             for _, future in pending:  # a refusal or an error: drop what nobody will read
                 future.cancel()
-        return estimates, predictions, found_modes
+        return [answer(variants[i], predictions.get(i, []), tracks, estimates[i], body)
+                for i, (body, (tracks, _)) in enumerate(zip(bodies, parsed, strict=True))]
 
     def mode_calibration(self, engine: Engine, n_modes: int, field: str) -> Any:
         """The card's mode calibration for a request of ``n_modes`` futures (None for 1); a
@@ -359,7 +347,8 @@ class PredictionService:
         if not rows:
             return None
         sub = None if estimate is None else estimate.take(rows)
-        return SceneRequest([tracks[i] for i in rows], now, body.groups, body.obstacles, sub)
+        return SceneRequest([tracks[i] for i in rows], now, body.groups, body.obstacles, sub,
+                            inference.plan_arrays(body.plans))
 
     def scenes_of(self, requests: list[SceneRequest | None], engine: Engine) -> list[Any]:
         """The engine scenes of ``requests`` (None stays None), built in one call."""

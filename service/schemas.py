@@ -6,6 +6,7 @@ import itertools
 import math
 from typing import Annotated, Literal, Protocol, TypeVar
 
+import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -18,6 +19,7 @@ from pydantic import (
 
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import HORIZON_STEPS, MAX_MODES, MODULE_NAMES, PREDICTED_FORCES
+from sfmgnet.plans import plan_speeds_mps
 
 #: A coordinate [m]: finite, within a 1000 km square (farther is a unit or frame mistake).
 #: Numbers are Strict: JSON's true is not the number 1 (pydantic's lax mode would take it).
@@ -56,6 +58,29 @@ class ObstaclesIn(Strict):
         return self
 
 
+class PlanIn(Strict):
+    """A known future: the agent moves along it instead of being predicted."""
+
+    id: AgentId = Field(description="an agent of the request (the robot, or any agent the "
+                                    "caller controls)")
+    trajectory: list[Point] = Field(
+        min_length=1, max_length=HORIZON_STEPS,
+        description="its positions every 0.4 s from now on [m], exactly `horizon_steps` of "
+                    f"them, none faster than {MAX_SPEED_MPS:g} m/s from the one before (the "
+                    "first from the agent's position now)")
+
+
+class CandidateIn(Strict):
+    """One alternative the caller weighs: these plans (on top of the request's `plans`, a
+    candidate's plan of the same id replacing it)."""
+
+    plans: list[PlanIn] = Field(min_length=1)
+
+
+#: Candidate plans one request may weigh.
+MAX_CANDIDATES = 16
+
+
 class SceneFields(Strict):
     """What a snapshot, a stateless prediction and a batch scene share."""
 
@@ -77,6 +102,41 @@ class SceneFields(Strict):
             "their own m-th mode, all M in one engine call: each person's probabilities are "
             "their own, not a joint distribution over people."))
     frame_id: str | None = Field(default=None, max_length=128)
+    plans: list[PlanIn] = Field(default_factory=list, description=(
+        "agents whose future is known (the robot's own plan): they move along it, everyone "
+        "else reacts to them through the same pedestrian force, and they need no history "
+        "beyond their position now"))
+    candidates: list[CandidateIn] = Field(default_factory=list, max_length=MAX_CANDIDATES,
+                                          description=(
+        "alternative plans for the same scene, answered in the same engine call: each with "
+        "everyone's predicted futures under it and how close it comes to them"))
+    clearance_m: Annotated[StrictFloat, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
+        default=0.5, description="[m] a candidate's `first_step_within_clearance` is the first "
+                                 "step some predicted person is closer than this")
+
+    def _check_plans(self, now: dict[str, tuple[float, float]]) -> None:
+        """Every plan (the request's and each candidate's): an agent of the request, once per
+        list, ``horizon_steps`` positions long, no step faster than a walker could be driven.
+        ``now``: each agent's position now."""
+        lists = [("plans", self.plans)] + [(f"candidates[{c}].plans", candidate.plans)
+                                           for c, candidate in enumerate(self.candidates)]
+        for name, plans in lists:
+            seen: set[str] = set()
+            for i, plan in enumerate(plans):
+                where = f"{name}[{i}]"
+                if plan.id not in now:
+                    raise ValueError(f"{where}.id: unknown agent id {plan.id!r}")
+                if plan.id in seen:
+                    raise ValueError(f"{where}.id: agent {plan.id!r} has two plans")
+                seen.add(plan.id)
+                if len(plan.trajectory) != self.horizon_steps:
+                    raise ValueError(f"{where}.trajectory: {len(plan.trajectory)} positions, "
+                                     f"expected horizon_steps = {self.horizon_steps}")
+                speeds = plan_speeds_mps(np.asarray(now[plan.id]),
+                                         np.asarray(plan.trajectory))
+                if (fast := np.flatnonzero(speeds > MAX_SPEED_MPS)).size:
+                    raise ValueError(f"{where}.trajectory: {speeds[fast[0]]:.3g} m/s into "
+                                     f"position {fast[0]}, more than {MAX_SPEED_MPS:g} m/s")
 
     def _check_groups(self, ids: list[str]) -> None:
         known = set(ids)  # unique: each request's own ``agents`` validator checks it
@@ -120,6 +180,7 @@ class SnapshotRequest(SceneFields):
     @model_validator(mode="after")
     def _consistent(self) -> SnapshotRequest:
         self._check_groups([a.id for a in self.agents])
+        self._check_plans({a.id: a.position for a in self.agents})
         return self
 
 
@@ -153,6 +214,7 @@ class PredictRequest(SceneFields):
             late = [a.id for a in self.agents if a.history[-1][0] > self.timestamp]
             if late:
                 raise ValueError(f"agents {', '.join(late)}: history after timestamp")
+        self._check_plans({a.id: (a.history[-1][1], a.history[-1][2]) for a in self.agents})
         return self
 
 
@@ -200,7 +262,8 @@ class ModeOut(BaseModel):
 
 class AgentPrediction(BaseModel):
     id: str
-    status: Literal["predicted", "warming_up"]
+    status: Literal["predicted", "warming_up", "planned"] = Field(
+        description="planned: the agent follows its plan (`trajectory` is the plan; no forces)")
     needs: str | None = Field(default=None, description="what a warming-up agent still needs")
     trajectory: list[Point] | None = None
     forces: dict[str, list[Point]] | None = Field(
@@ -223,6 +286,20 @@ class AgentPrediction(BaseModel):
     min_fde_m: float | None = Field(default=None, description="... and the smallest FDE")
 
 
+class CandidateOut(BaseModel):
+    """Everyone's predicted futures under one candidate plan, and how close it comes."""
+
+    agents: list[AgentPrediction] = Field(description="each agent's `trajectory` under this "
+                                          "plan (forces and goals: the request's own answer)")
+    min_distance_m: float | None = Field(description="smallest predicted distance between a "
+                                         "planned agent and any person over the horizon [m] "
+                                         "(null: nobody predicted)")
+    closest_agent: str | None = Field(description="the person at that distance")
+    closest_step: int | None = Field(description="its horizon step, 0-based")
+    first_step_within_clearance: int | None = Field(
+        description="first step (0-based) with a person closer than `clearance_m`; null: none")
+
+
 class PredictionResponse(BaseModel):
     session_id: str | None = None
     timestamp: float
@@ -230,6 +307,8 @@ class PredictionResponse(BaseModel):
     frame_id: str | None = None
     model: ModelInfo
     agents: list[AgentPrediction]
+    candidates: list[CandidateOut] | None = Field(
+        default=None, description="one per request candidate, in order")
 
 
 class BatchMetrics(BaseModel):

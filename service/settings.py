@@ -15,7 +15,7 @@ from pydantic import AliasChoices, Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from service.allocator import MAX_MMAP_THRESHOLD_MIB
-from sfmgnet.engine import allowed_cpus
+from sfmgnet.cpus import allowed_cpus
 
 #: Session stores besides "memory": Redis URLs.
 REDIS_SCHEMES = ("redis://", "rediss://", "unix://")

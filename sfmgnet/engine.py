@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -22,6 +21,7 @@ import numpy as np
 import onnxruntime as ort
 
 from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
+from sfmgnet.cpus import allowed_cpus, set_thread_cpus, usable_cpus
 from sfmgnet.engine_compiled import CompiledRollout
 from sfmgnet.engine_contract import (
     INPUT_NAMES,
@@ -56,6 +56,8 @@ class SceneInput:
         goal: (A, 2) goal point of each agent.
         group_id: (A,) int group within the scene, −1 for none (None: nobody grouped).
         segments: (M, 2, 2) wall segments (None: none); circles: (C, 3) ``(x, y, r)``.
+        plan: (A, 12, 2) known future positions every 0.4 s of the agents of ``plan_mask``
+            (A,) bool, which follow it instead of being predicted (None: nobody).
     """
 
     window: np.ndarray
@@ -63,6 +65,8 @@ class SceneInput:
     group_id: np.ndarray | None = None
     segments: np.ndarray | None = None
     circles: np.ndarray | None = None
+    plan: np.ndarray | None = None
+    plan_mask: np.ndarray | None = None
 
     @property
     def n_agents(self) -> int:
@@ -89,6 +93,11 @@ def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
     expected = {"window": (a, window_steps, 2), "goal": (a, 2)}
     if scene.group_id is not None:
         expected["group_id"] = (a,)
+    if (scene.plan is None) != (scene.plan_mask is None):
+        raise ValueError(f"scenes[{index}]: plan and plan_mask come together")
+    if scene.plan is not None:
+        expected["plan"] = (a, HORIZON_STEPS, 2)
+        expected["plan_mask"] = (a,)
     for name, shape in expected.items():
         value = np.asarray(getattr(scene, name))
         if value.shape != shape:
@@ -119,6 +128,8 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
         "circles": np.zeros((n, c, 3), np.float64),
         "circle_mask": np.zeros((n, c), bool),
         "module_mask": np.asarray(module_mask, np.float64),
+        "plan": np.zeros((n, a, HORIZON_STEPS, 2), np.float64),
+        "plan_mask": np.zeros((n, a), bool),
     }
     for i, scene in enumerate(scenes):
         k = scene.n_agents
@@ -127,6 +138,9 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
         batch["goal"][i, :k] = scene.goal
         if scene.group_id is not None:
             batch["group_id"][i, :k] = scene.group_id
+        if scene.plan is not None and scene.plan_mask is not None:
+            batch["plan"][i, :k] = scene.plan
+            batch["plan_mask"][i, :k] = scene.plan_mask
         if scene.segments is not None and len(scene.segments):
             batch["segments"][i, :len(scene.segments)] = scene.segments
             batch["segment_mask"][i, :len(scene.segments)] = True
@@ -176,44 +190,6 @@ def chunk_scenes(n_agents: Sequence[int], parallel_calls: int, max_batch_agents:
         if done * n_calls >= len(chunks) * total:  # this call has its share
             chunks.append([])
     return [chunk for chunk in chunks if chunk]
-
-
-def allowed_cpus() -> frozenset[int] | None:
-    """The CPUs the calling thread may run on (None where the OS does not say: not Linux)."""
-    return frozenset(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-
-
-def cpu_quota(cgroup_cpu_max: Path = Path("/sys/fs/cgroup/cpu.max")) -> float | None:
-    """The CPUs a container's cgroup (v2) quota grants, ``quota / period`` of ``cpu.max``;
-    None without a quota (``max``) or a readable file."""
-    try:
-        quota, period = cgroup_cpu_max.read_text().split()[:2]
-    except (OSError, ValueError):
-        return None
-    if quota == "max":
-        return None
-    try:
-        return max(float(quota) / float(period), 0.0)
-    except (ValueError, ZeroDivisionError):
-        return None
-
-
-def usable_cpus() -> int:
-    """How many CPUs this process may really use: its affinity, capped by the container's
-    CPU quota (a service limited to 2 CPUs on a 64-core host gets 2), at least 1."""
-    allowed = allowed_cpus()
-    count = len(allowed) if allowed else (os.cpu_count() or 1)
-    quota = cpu_quota()
-    if quota is not None:
-        count = min(count, max(1, math.ceil(quota)))
-    return max(1, count)
-
-
-def set_thread_cpus(cpus: frozenset[int] | None) -> None:
-    """Let the calling thread (only it, on Linux) run on ``cpus``; None or no OS support:
-    nothing changes."""
-    if cpus and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, cpus)
 
 
 class Engine:

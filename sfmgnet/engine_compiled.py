@@ -27,7 +27,8 @@ logger = logging.getLogger(__name__)
 X86_64 = ("x86_64", "amd64")
 #: Fill of each input where a scene is padded up to its bucket (the padding is masked out).
 _PAD = {"window": 0.0, "agent_mask": False, "goal": 0.0, "group_id": -1, "segments": 0.0,
-        "segment_mask": False, "circles": 0.0, "circle_mask": False}
+        "segment_mask": False, "circles": 0.0, "circle_mask": False, "plan": 0.0,
+        "plan_mask": False}
 #: The axis letter each padded input is padded along (its second, in the contract).
 _PADDED_AXIS = {name: INPUTS[name][0].split(", ")[1] for name in _PAD}
 

@@ -3,7 +3,7 @@ the service all read this one definition).
 
 Shapes use the axis letters of :mod:`sfmgnet.contract`; S, A, M and C are dynamic. A = 1,
 fewer than nine neighbours, M = C = 0, one group holding everyone and a group of one are all
-valid inputs.
+valid inputs; so is a plan_mask of all False (no plans: the one graph serves both).
 """
 
 from __future__ import annotations
@@ -32,6 +32,11 @@ INPUTS: Final = {
     "circles": ("S, C, 3", "float64", "round obstacles (x, y, radius) [m]"),
     "circle_mask": ("S, C", "bool", "True for real circles"),
     "module_mask": ("4", "float64", "1/0 per module: goal, obstacle, pedestrian, group"),
+    "plan": ("S, A, 12, 2", "float64",
+             f"known future positions every {ANNOTATION_STEP_S} s of the agents of plan_mask "
+             "(a robot's own plan) [m]; any value elsewhere"),
+    "plan_mask": ("S, A", "bool", "True for agents that move along their plan instead of "
+                                  "being predicted"),
 }
 #: name → (shape, dtype, meaning), in the graph's output order.
 OUTPUTS: Final = {
@@ -46,7 +51,8 @@ OUTPUT_NAMES: Final = tuple(OUTPUTS)
 #: Dynamic axes of every input and output, as torch.onnx.export takes them.
 DYNAMIC_AXES: Final = {
     **{name: {0: "S", 1: "A"} for name in ("window", "agent_mask", "goal", "group_id",
-                                           "positions", "velocities", "forces")},
+                                           "plan", "plan_mask", "positions", "velocities",
+                                           "forces")},
     "segments": {0: "S", 1: "M"}, "segment_mask": {0: "S", 1: "M"},
     "circles": {0: "S", 1: "C"}, "circle_mask": {0: "S", 1: "C"},
 }

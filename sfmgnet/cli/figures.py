@@ -18,23 +18,30 @@ from sfmgnet.cli.common import (
 logger = logging.getLogger("sfmgnet")
 
 
+def scene_and_predictor(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The windows of ``--scene`` and the ``sfmgnet`` predictor of ``--model``."""
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.registry import network_predictors
+    from sfmgnet.evaluate.windows import scene_windows
+
+    root = data_root_of(args)
+    try:
+        return (scene_windows(load_scene(root, args.scene)),
+                network_predictors(args.model)["sfmgnet"])
+    except (SceneUnavailableError, FileNotFoundError, ValueError) as error:
+        raise CommandError(str(error)) from error
+
+
 def cmd_plot_case(args: argparse.Namespace) -> None:
     """The paper's case study: real, predicted and SFMG-simulated trajectories, and one
     pedestrian's forces over time."""
     import numpy as np
 
-    from sfmgnet.data import SceneUnavailableError, load_scene
     from sfmgnet.evaluate.predictors import SFMGBaseline
-    from sfmgnet.evaluate.registry import network_predictors
-    from sfmgnet.evaluate.windows import OBSERVED_STEPS, scene_windows
+    from sfmgnet.evaluate.windows import OBSERVED_STEPS
     from sfmgnet.plots import plot_case
 
-    root = data_root_of(args)
-    try:
-        windows = scene_windows(load_scene(root, args.scene))
-        predictor = network_predictors(args.model)["sfmgnet"]
-    except (SceneUnavailableError, FileNotFoundError, ValueError) as error:
-        raise CommandError(str(error)) from error
+    windows, predictor = scene_and_predictor(args)
     first, last = args.frames
     stride = np.diff(np.unique(windows.start_frame)).min() if windows.n_scenes > 1 else 1
     now = windows.start_frame + (OBSERVED_STEPS - 1) * stride
@@ -53,6 +60,32 @@ def cmd_plot_case(args: argparse.Namespace) -> None:
         raise CommandError(with_flags(str(error), {"focus_id": "--focus"})) from error
     print(f"scene observed from frame {batch.start_frame[0]}; wrote {figures[0]} and "
           f"{figures[1]}")
+
+
+def cmd_plot_plan(args: argparse.Namespace) -> None:
+    """A recorded scene with one pedestrian replaced by a robot that takes another path."""
+    import numpy as np
+
+    from sfmgnet.evaluate.plans import busiest_target, plan_effect, turned_plan
+    from sfmgnet.plots_plan import plot_plan_effect
+
+    windows, predictor = scene_and_predictor(args)
+    scene, row = busiest_target(windows)
+    plan = turned_plan(windows, scene, row, args.turn_deg)
+    effect = plan_effect(predictor, windows, scene, row, plan)
+    moved = int((effect.shift_m > 0.01).sum())
+    robot_id = int(windows.agent_id[scene, row])
+    title = (f"{args.scene}, observed from frame {windows.start_frame[scene]}: pedestrian "
+             f"{robot_id} replaced by a robot on its real path turned {args.turn_deg:g}°; "
+             f"{moved} others' predictions move by more than 1 cm (most: "
+             f"{effect.shift_m.max():.2f} m)")
+    out = plot_plan_effect(windows, scene, effect, title, args.out)
+    print(title)
+    for k in np.argsort(-effect.shift_m)[:5]:
+        if effect.shift_m[k] > 0:
+            print(f"  pedestrian {int(windows.agent_id[scene, k])}: predicted path moves by up "
+                  f"to {effect.shift_m[k]:.3f} m")
+    print(f"wrote {out}")
 
 
 def cmd_plot_forces(args: argparse.Namespace) -> None:
@@ -122,6 +155,21 @@ def register(commands: Any) -> None:
     case.add_argument("--out", type=Path, default=Path("case_trajectories.png"))
     case.add_argument("--out-forces", type=Path, default=Path("case_forces.png"))
     case.set_defaults(handler=cmd_plot_case)
+
+    plan = commands.add_parser(
+        "plot-plan", help="a recorded scene with one pedestrian replaced by a planned robot",
+        description="The target with the most neighbours within 4 m becomes a robot that "
+                    "follows its real future turned by --turn-deg; the others are predicted "
+                    "without the plan (the robot predicted like anyone) and with it.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    plan.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
+    plan.add_argument("--scene", default="zara01")
+    plan.add_argument("--turn-deg", type=float, default=60.0,
+                      help="turn of the robot's path from the pedestrian's real one [deg]")
+    plan.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    plan.add_argument("--out", type=Path, default=Path("plan_effect.png"))
+    plan.set_defaults(handler=cmd_plot_plan)
 
     forces = commands.add_parser(
         "plot-forces", help="draw each force against distance, real-trained beside "

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M
+from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_DISTANCE_M, HORIZON_STEPS
 from sfmgnet.engine import Engine
 from sfmgnet.engine_contract import WINDOW_STEPS
 from sfmgnet.evaluate.goals import goal_points
@@ -44,6 +44,8 @@ def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: s
         "circles": windows.circles.astype(np.float64),
         "circle_mask": windows.circle_mask.astype(bool),
         "module_mask": np.asarray(ABLATIONS[ablation], np.float64),
+        "plan": np.zeros((*windows.agent_mask.shape, HORIZON_STEPS, 2)),
+        "plan_mask": np.zeros(windows.agent_mask.shape, bool),
     }
 
 
@@ -77,7 +79,8 @@ class SFMGNetPredictor:
         obstacles = Obstacles.of_inputs(x)
         with torch.no_grad():
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
-                                     x["group_id"], obstacles, x["module_mask"], self.params)
+                                     x["group_id"], obstacles, x["module_mask"], self.params,
+                                     plan=x["plan"], plan_mask=x["plan_mask"])
         return Prediction(result.positions.double().numpy(), result.forces.double().numpy())
 
 

@@ -94,6 +94,8 @@ def network_rollout(
     dt_s: float = SIM_STEP_S,
     integrator: Integrator | None = None,
     evaluate_every: int = 1,
+    plan: Tensor | None = None,
+    plan_mask: Tensor | None = None,
 ) -> Rollout:
     """Predict every agent of every scene.
 
@@ -108,6 +110,10 @@ def network_rollout(
         module_mask: (4,) 1/0 per module (goal, obstacle, pedestrian, group).
         evaluate_every: internal steps per network evaluation, a divisor of ``output_every``
             (1: every 0.1 s; 4: once per output step, the accelerations held in between).
+        plan: (S, A, n_outputs, 2) known future positions [m] of the agents of ``plan_mask``
+            (S, A) bool (a robot's own plan), or None: they start at their window's last
+            position and move along the plan (:func:`sfmgnet.physics.rollout.rollout`); the
+            others react to them through the same forces as to anyone.
 
     Returns:
         positions (S, A, 12, 2) [m], velocities (S, A, 12, 2) [m/s], forces (S, A, 12, 5, 2)
@@ -118,9 +124,13 @@ def network_rollout(
         raise ValueError(f"evaluate_every must be a positive divisor of output_every "
                          f"({output_every}), got {evaluate_every}")
     start = net.start(window, dt_s, params)
+    if plan is not None and plan_mask is not None:  # a plan starts where its agent is
+        now = window[:, :, -1]
+        start = start._replace(state=State(torch.where(plan_mask[..., None], now,
+                                                       start.state.pos), start.state.vel))
     model = WindowedNetworkAcceleration(net, window, agent_mask, goal, group_id, obstacles,
                                         module_mask, params, dt_s, evaluate_every,
                                         start.context)
     return rollout(start.state, model, max_speed=start.max_speed, agent_mask=agent_mask,
                    n_outputs=n_outputs, output_every=output_every, dt_s=dt_s,
-                   integrator=integrator)
+                   integrator=integrator, plan=plan, plan_mask=plan_mask)

@@ -117,7 +117,7 @@ def test_compile_buckets_flag_refuses_bad_counts(bad, capsys):
 
 def test_thread_counts_follow_the_cpus_the_process_may_use(tmp_path, monkeypatch):
     """A container limited to 2 CPUs on a many-core host sizes its pools for 2."""
-    from sfmgnet import engine as engine_module
+    from sfmgnet import cpus as engine_module
 
     quota = tmp_path / "cpu.max"
     quota.write_text("200000 100000\n")  # 2 CPUs' worth of time per period

@@ -15,7 +15,8 @@ from service.app import pin_event_loop
 from service.batcher import EngineBatcher
 from sfmgnet.cli import CommandError, main
 from sfmgnet.cli.serve import engine_cpu_of
-from sfmgnet.engine import Engine, SceneInput, allowed_cpus
+from sfmgnet.cpus import allowed_cpus
+from sfmgnet.engine import Engine, SceneInput
 
 ALLOWED = allowed_cpus()
 pytestmark = pytest.mark.skipif(ALLOWED is None or len(ALLOWED) < 2,

@@ -93,6 +93,30 @@ def test_modes_are_the_same_over_rest_and_grpc_on_a_real_server(both, snapshot_b
         assert "modes" in refused.value.details()
 
 
+def test_plans_and_candidates_are_the_same_over_rest_and_grpc(both, predict_body):
+    url, target = both
+    robot = predict_body["agents"][0]
+    x, y = robot["history"][-1][1:]
+    plan = [[x, y + 0.4 * k] for k in range(1, 13)]
+    other = [[x + 0.4 * k, y] for k in range(1, 13)]
+    body = dict(predict_body, plans=[{"id": robot["id"], "trajectory": plan}],
+                candidates=[{"plans": [{"id": robot["id"], "trajectory": other}]}],
+                clearance_m=2.0)
+    rest = httpx.post(f"{url}/v1/predict", json=body, timeout=30).json()
+    with GrpcPredictorClient(target) as client:
+        answer = client.predict(body)
+    assert grpc_trajectories(answer) == rest_trajectories(rest)
+    assert answer.agents[0].status == "planned"
+    [candidate] = answer.candidates
+    assert grpc_trajectories(candidate) == rest_trajectories(rest["candidates"][0])
+    assert candidate.min_distance_m == rest["candidates"][0]["min_distance_m"]
+    assert candidate.closest_agent == rest["candidates"][0]["closest_agent"]
+    with GrpcPredictorClient(target) as client, pytest.raises(grpc.RpcError) as refused:
+        client.predict(dict(body, plans=[{"id": robot["id"], "trajectory": plan[:3]}]))
+    assert refused.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "plans[0].trajectory" in refused.value.details()
+
+
 def test_refusals_keep_the_rest_message_and_map_to_status_codes(both, snapshot_body,
                                                                  predict_body):
     url, target = both

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from service.inference import SceneHistoryError, Track, goal_estimates
+from service.inference import Track
+from service.stateless_goals import SceneHistoryError, goal_estimates
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalTracker
 

@@ -44,8 +44,22 @@ class Group(_message.Message):
     ids: _containers.RepeatedScalarFieldContainer[str]
     def __init__(self, ids: _Optional[_Iterable[str]] = ...) -> None: ...
 
+class Plan(_message.Message):
+    __slots__ = ("id", "trajectory")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    trajectory: _containers.RepeatedCompositeFieldContainer[Point]
+    def __init__(self, id: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ...) -> None: ...
+
+class Candidate(_message.Message):
+    __slots__ = ("plans",)
+    PLANS_FIELD_NUMBER: _ClassVar[int]
+    plans: _containers.RepeatedCompositeFieldContainer[Plan]
+    def __init__(self, plans: _Optional[_Iterable[_Union[Plan, _Mapping]]] = ...) -> None: ...
+
 class SceneOptions(_message.Message):
-    __slots__ = ("groups", "obstacles", "destinations", "horizon_steps", "modules", "frame_id", "modes")
+    __slots__ = ("groups", "obstacles", "destinations", "horizon_steps", "modules", "frame_id", "modes", "plans", "candidates", "clearance_m")
     GROUPS_FIELD_NUMBER: _ClassVar[int]
     OBSTACLES_FIELD_NUMBER: _ClassVar[int]
     DESTINATIONS_FIELD_NUMBER: _ClassVar[int]
@@ -53,6 +67,9 @@ class SceneOptions(_message.Message):
     MODULES_FIELD_NUMBER: _ClassVar[int]
     FRAME_ID_FIELD_NUMBER: _ClassVar[int]
     MODES_FIELD_NUMBER: _ClassVar[int]
+    PLANS_FIELD_NUMBER: _ClassVar[int]
+    CANDIDATES_FIELD_NUMBER: _ClassVar[int]
+    CLEARANCE_M_FIELD_NUMBER: _ClassVar[int]
     groups: _containers.RepeatedCompositeFieldContainer[Group]
     obstacles: Obstacles
     destinations: _containers.RepeatedCompositeFieldContainer[Point]
@@ -60,7 +77,10 @@ class SceneOptions(_message.Message):
     modules: _containers.RepeatedScalarFieldContainer[str]
     frame_id: str
     modes: int
-    def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ..., modes: _Optional[int] = ...) -> None: ...
+    plans: _containers.RepeatedCompositeFieldContainer[Plan]
+    candidates: _containers.RepeatedCompositeFieldContainer[Candidate]
+    clearance_m: float
+    def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ..., modes: _Optional[int] = ..., plans: _Optional[_Iterable[_Union[Plan, _Mapping]]] = ..., candidates: _Optional[_Iterable[_Union[Candidate, _Mapping]]] = ..., clearance_m: _Optional[float] = ...) -> None: ...
 
 class SnapshotAgent(_message.Message):
     __slots__ = ("id", "position")
@@ -204,21 +224,37 @@ class ModelInfo(_message.Message):
     sha256: str
     def __init__(self, name: _Optional[str] = ..., version: _Optional[str] = ..., sha256: _Optional[str] = ...) -> None: ...
 
+class CandidatePrediction(_message.Message):
+    __slots__ = ("agents", "min_distance_m", "closest_agent", "closest_step", "first_step_within_clearance")
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    MIN_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    CLOSEST_AGENT_FIELD_NUMBER: _ClassVar[int]
+    CLOSEST_STEP_FIELD_NUMBER: _ClassVar[int]
+    FIRST_STEP_WITHIN_CLEARANCE_FIELD_NUMBER: _ClassVar[int]
+    agents: _containers.RepeatedCompositeFieldContainer[AgentPrediction]
+    min_distance_m: float
+    closest_agent: str
+    closest_step: int
+    first_step_within_clearance: int
+    def __init__(self, agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ..., min_distance_m: _Optional[float] = ..., closest_agent: _Optional[str] = ..., closest_step: _Optional[int] = ..., first_step_within_clearance: _Optional[int] = ...) -> None: ...
+
 class Prediction(_message.Message):
-    __slots__ = ("session_id", "timestamp", "step_s", "frame_id", "model", "agents")
+    __slots__ = ("session_id", "timestamp", "step_s", "frame_id", "model", "agents", "candidates")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
     STEP_S_FIELD_NUMBER: _ClassVar[int]
     FRAME_ID_FIELD_NUMBER: _ClassVar[int]
     MODEL_FIELD_NUMBER: _ClassVar[int]
     AGENTS_FIELD_NUMBER: _ClassVar[int]
+    CANDIDATES_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     timestamp: float
     step_s: float
     frame_id: str
     model: ModelInfo
     agents: _containers.RepeatedCompositeFieldContainer[AgentPrediction]
-    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ...) -> None: ...
+    candidates: _containers.RepeatedCompositeFieldContainer[CandidatePrediction]
+    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ..., candidates: _Optional[_Iterable[_Union[CandidatePrediction, _Mapping]]] = ...) -> None: ...
 
 class BatchMetrics(_message.Message):
     __slots__ = ("ade", "fde", "agents", "min_ade", "min_fde")

@@ -1,0 +1,109 @@
+"""Conditioning on a robot's plan (sfmgnet.nn.rollout with plan / plan_mask), on the shipped
+real-data model: the planned agent moves exactly along its plan, a plan through a walker's
+path pushes the walker away, a plan far away changes nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, SIM_STEP_S
+from sfmgnet.engine import ALL_MODULES_ON
+from sfmgnet.nn.rollout import network_rollout
+from sfmgnet.nn.weights import load_network
+from sfmgnet.physics.forces import Obstacles
+
+
+@pytest.fixture(scope="module")
+def net():
+    return load_network(Path("models/sfmgnet.pt"))
+
+
+def walker_window(start: tuple[float, float], velocity: tuple[float, float], n: int
+                  ) -> np.ndarray:
+    t = (np.arange(n) - (n - 1)) * SIM_STEP_S
+    return np.asarray(start)[None] + t[:, None] * np.asarray(velocity)[None]
+
+
+def predict(net, windows: list[np.ndarray], plans: dict[int, np.ndarray]
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (A, 12, 2), forces (A, 12, 5, 2)) of one scene without obstacles."""
+    a = len(windows)
+    window = torch.as_tensor(np.stack(windows)[None])
+    goal = window[:, :, -1] + 10.0 * torch.nn.functional.normalize(
+        window[:, :, -1] - window[:, :, -2], dim=-1)
+    plan = torch.zeros(1, a, HORIZON_STEPS, 2, dtype=torch.float64)
+    plan_mask = torch.zeros(1, a, dtype=torch.bool)
+    for i, path in plans.items():
+        plan[0, i] = torch.as_tensor(path)
+        plan_mask[0, i] = True
+    empty = Obstacles(torch.zeros(1, 0, 2, 2, dtype=torch.float64), torch.zeros(1, 0, dtype=bool),
+                      torch.zeros(1, 0, 3, dtype=torch.float64), torch.zeros(1, 0, dtype=bool))
+    with torch.no_grad():
+        result = network_rollout(net, window, torch.ones(1, a, dtype=torch.bool), goal,
+                                 torch.full((1, a), -1), empty,
+                                 torch.tensor(ALL_MODULES_ON, dtype=torch.float64),
+                                 plan=plan, plan_mask=plan_mask)
+    return result.positions[0].numpy(), result.forces[0].numpy()
+
+
+def straight_plan(start: tuple[float, float], velocity: tuple[float, float]) -> np.ndarray:
+    t = np.arange(1, HORIZON_STEPS + 1) * ANNOTATION_STEP_S
+    return np.asarray(start)[None] + t[:, None] * np.asarray(velocity)[None]
+
+
+def test_the_planned_agent_moves_exactly_along_its_plan(net):
+    n = net.window_steps
+    plan = straight_plan((3.0, 2.0), (0.0, -1.0)) + np.sin(np.arange(12))[:, None] * 0.1
+    positions, _ = predict(net, [walker_window((0, 0), (1.3, 0), n),
+                                 walker_window((3, 2), (0, 0), n)], {1: plan})
+    np.testing.assert_allclose(positions[1], plan, atol=1e-12)
+
+
+def test_a_plan_through_the_walkers_path_pushes_the_walker_away(net):
+    """The robot crosses 4 m ahead of the walker as the walker gets there. The real-data
+    model's pedestrian force is weak and short-ranged (its strength is fitted to real
+    crowds, which mostly pass each other): it acts within about a metre, and there it points
+    away from the robot."""
+    n = net.window_steps
+    walker = walker_window((0, 0), (1.3, 0), n)
+    robot_start, robot_velocity = (4.0, 3.0), (0.0, -1.0)
+    crossing = straight_plan(robot_start, robot_velocity)
+    alone, _ = predict(net, [walker], {})
+    positions, forces = predict(net, [walker, walker_window(robot_start, robot_velocity, n)],
+                                {1: crossing})
+    assert np.abs(positions[0] - alone[0]).max() > 0.03  # the walker's path bends
+    # The force at the start of each step, against the direction robot → walker then.
+    walker_then = np.vstack([walker[-1], positions[0, :-1]])
+    robot_then = np.vstack([robot_start, crossing[:-1]])
+    away = walker_then - robot_then
+    pedestrian = forces[0, :, 2]
+    acting = np.linalg.norm(pedestrian, axis=1) > 1e-3
+    assert acting.sum() >= 2 and np.linalg.norm(pedestrian, axis=1).max() > 0.05
+    cosine = (pedestrian * away).sum(1) / np.linalg.norm(pedestrian, axis=1) / np.linalg.norm(
+        away, axis=1)
+    assert (cosine[acting] > 0.9).all(), cosine[acting]
+
+
+def test_a_plan_far_away_changes_nothing(net):
+    n = net.window_steps
+    walker = walker_window((0, 0), (1.3, 0), n)
+    alone, _ = predict(net, [walker], {})
+    far, _ = predict(net, [walker, walker_window((60, 60), (1, 0), n)],
+                     {1: straight_plan((60.0, 60.0), (1.0, 0.0))})
+    np.testing.assert_allclose(far[0], alone[0], atol=1e-6)
+
+
+def test_plot_plan_draws_a_real_scene_and_says_how_far_the_others_moved(data_root, tmp_path,
+                                                                        capsys):
+    from sfmgnet.cli import main
+
+    out = tmp_path / "plan.png"
+    assert main(["plot-plan", "--data-root", str(data_root), "--scene", "zara01",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert out.stat().st_size > 10_000
+    assert "replaced by a robot" in printed and "predicted path moves by up to" in printed
