@@ -13,7 +13,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
 	train-real loso \
-	loso-modes \
+	loso-modes loso-collisions \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -85,6 +85,15 @@ loso-modes: $(STAMP)
 		$(BIN)/sfmgnet calibrate-modes --model runs/loso/$$scene/sfmgnet.pt && \
 		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/sfmgnet.pt \
 			--predictors cv,cv3,sfmgnet --modes 5 --json runs/loso-modes/$$scene.json || exit 1; \
+	done
+
+# Trajnet++'s Col-I / Col-II beside ADE/FDE, leave one scene out (after `make loso`; ~4 min).
+loso-collisions: $(STAMP)
+	mkdir -p runs/loso-collisions
+	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/sfmgnet.pt \
+			--predictors cv,cv3,sfmgnet-synthetic,sfmgnet \
+			--json runs/loso-collisions/$$scene.json || exit 1; \
 	done
 
 # Agent counts of the compiled buckets (IREE, generic x86-64): the latency path of one scene.

@@ -57,7 +57,12 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     import json
 
     from sfmgnet.data import SceneUnavailableError, load_scene
-    from sfmgnet.evaluate.harness import evaluate, format_collision_table, format_table
+    from sfmgnet.evaluate.harness import (
+        evaluate,
+        format_collision_table,
+        format_table,
+        format_trajnet_collision_table,
+    )
     from sfmgnet.evaluate.registry import PredictorError, build_predictors
     from sfmgnet.evaluate.windows import scene_windows
 
@@ -69,7 +74,9 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     except PredictorError as error:
         raise CommandError(f"{PREDICTOR_FLAGS[error.parameter]}: {error}") from error
     scenes, unavailable = {}, []
-    for name in [n for n in args.scenes if n != "none"]:
+    if args.format == "trajnet":
+        scenes = trajnet_scenes(root)
+    for name in [n for n in args.scenes if n != "none" and args.format == "opentraj"]:
         try:
             scenes[name] = scene_windows(load_scene(root, name))
         except SceneUnavailableError as error:
@@ -97,6 +104,10 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     print()
     print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
     print(format_collision_table(results))
+    print()
+    print("Trajnet++ Col-I / Col-II [% of targets whose prediction comes within 0.2 m of "
+          "another's prediction / true future, segments sampled at ends and middle]")
+    print(format_trajnet_collision_table(results))
     if any(results["seen_in_training"].values()):
         print("* seen in training: " + "; ".join(
             f"{name} on {', '.join(found)}" for name, found in results["seen_in_training"].items()
@@ -111,6 +122,51 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + "\n")
         print(f"wrote {args.json}")
+
+
+def trajnet_scenes(root: Path) -> dict[str, Any]:
+    """Every Trajnet++ file under ``root`` as a scene of windows."""
+    from sfmgnet.data.trajnet import TrajnetFormatError
+    from sfmgnet.evaluate.trajnet import trajnet_folder_windows
+
+    try:
+        scenes = trajnet_folder_windows(root)
+    except (OSError, TrajnetFormatError) as error:
+        raise CommandError(f"--data-root: {error}") from error
+    if not scenes:
+        raise CommandError(f"--data-root: no .ndjson file under {root}")
+    return scenes
+
+
+def cmd_predict_trajnet(args: argparse.Namespace) -> None:
+    """Predict every Trajnet++ file under --data-root with one predictor, written in
+    Trajnet++'s submission format under --out (the same relative paths)."""
+    from sfmgnet.data.trajnet import TrajnetFormatError, read_trajnet, write_predictions
+    from sfmgnet.evaluate.registry import PredictorError, build_predictors
+    from sfmgnet.evaluate.trajnet import predictions_as_trajnet, trajnet_windows
+
+    root = Path(args.data_root)
+    try:
+        (predictor,), _ = build_predictors([args.predictor], model=args.model,
+                                           onnx_model=args.onnx_model)
+    except PredictorError as error:
+        raise CommandError(f"{PREDICTOR_FLAGS[error.parameter]}: {error}") from error
+    files = sorted(root.rglob("*.ndjson"))
+    if not files:
+        raise CommandError(f"--data-root: no .ndjson file under {root}")
+    for path in files:
+        try:
+            scenes = read_trajnet(path)
+        except (OSError, TrajnetFormatError) as error:
+            raise CommandError(f"--data-root: {error}") from error
+        windows, usable = trajnet_windows(scenes, path.stem)
+        out = args.out / path.relative_to(root)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        positions = predictor.predict(windows).positions if usable else None
+        write_predictions(out, [] if positions is None else
+                          predictions_as_trajnet(windows, usable, scenes, positions))
+        print(f"{path}: {len(usable)} of {len(scenes)} scenes predicted by {args.predictor} "
+              f"-> {out}")
 
 
 def cmd_goals_eval(args: argparse.Namespace) -> None:
@@ -198,8 +254,29 @@ def register(commands: Any) -> None:
                                "the sampled constant-velocity baseline (1: single futures only)")
     evaluate.add_argument("--mode-spread", type=positive_float, default=DEFAULT_MODE_SPREAD_MPS,
                           help="σ_t = this × t [m/s] of each mode's Gaussian in the NLL")
+    evaluate.add_argument("--format", choices=("opentraj", "trajnet"), default="opentraj",
+                          help="opentraj: --scenes of an OpenTraj-layout root; trajnet: every "
+                               "Trajnet++ .ndjson file under --data-root, each a scene (its "
+                               "primary pedestrian the target; --scenes ignored)")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
     evaluate.set_defaults(handler=cmd_evaluate)
+
+    trajnet = commands.add_parser(
+        "predict-trajnet", help="predict Trajnet++ files, written in its submission format",
+        description="Every .ndjson file under --data-root, predicted by --predictor (its "
+                    "scenes' primary pedestrians and their neighbours, 12 steps of 0.4 s), "
+                    "written under --out with the same relative paths, for Trajnet++'s own "
+                    "evaluator.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    trajnet.add_argument("--data-root", type=Path, required=True,
+                         help="folder of Trajnet++ .ndjson files (with or without futures)")
+    trajnet.add_argument("--out", type=Path, required=True, help="folder to write into")
+    trajnet.add_argument("--predictor", default="sfmgnet",
+                         help="a predictor name of `sfmgnet evaluate`")
+    trajnet.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    trajnet.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"))
+    trajnet.set_defaults(handler=cmd_predict_trajnet)
 
     goals = commands.add_parser(
         "goals-eval", help="how well the IMM estimates the goal direction",

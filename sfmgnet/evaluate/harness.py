@@ -11,7 +11,11 @@ from typing import Any
 import numpy as np
 
 from sfmgnet.contract import ANNOTATION_STEP_S
-from sfmgnet.evaluate.metrics import displacement_errors, near_collision_rate
+from sfmgnet.evaluate.metrics import (
+    displacement_errors,
+    near_collision_rate,
+    trajnet_collision_rates,
+)
 from sfmgnet.evaluate.predictors import Predictor
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 
@@ -37,6 +41,9 @@ def evaluate_windows(windows: WindowBatch, predictor: Predictor) -> dict[str, An
         "fde": float(fde.mean()) if len(fde) else float("nan"),
         "windows": len(ade),
         "collision_rate": near_collision_rate(prediction.positions, valid, windows.target_mask),
+        **{k: v for k, v in trajnet_collision_rates(
+            prediction.positions, windows.future, windows.future_mask, windows.agent_mask,
+            windows.target_mask).items() if k != "targets"},
     }
     logger.info("%s on %s: %d windows in %.2f s", predictor.name, windows.scene,
                 len(ade), time.perf_counter() - started)
@@ -102,4 +109,14 @@ def format_collision_table(results: Mapping[str, Any]) -> str:
         truth = results["ground_truth"][scene]
         lines.append(f"| {scene} | {truth['windows']} | {100 * truth['collision_rate']:.2f} | "
                      + " | ".join(f"{100 * row[n]['collision_rate']:.2f}" for n in names) + " |")
+    return "\n".join(lines)
+
+
+def format_trajnet_collision_table(results: Mapping[str, Any]) -> str:
+    """Trajnet++'s Col-I / Col-II [% of targets] per scene and predictor."""
+    names = list(results["average"])
+    lines = ["| scene | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    for scene, row in results["scenes"].items():
+        lines.append(f"| {scene} | " + " | ".join(
+            f"{row[n]['col1']:.2f} / {row[n]['col2']:.2f}" for n in names) + " |")
     return "\n".join(lines)

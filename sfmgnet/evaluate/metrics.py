@@ -60,3 +60,87 @@ def near_collision_rate(positions: np.ndarray, valid: np.ndarray,
         return 0.0
     hits = near_collisions(positions, valid).mean(axis=1)
     return float((hits * weights).sum() / weights.sum())
+
+
+#: Trajnet++'s collision test (trajnetplusplustools.metrics.collision): two people collide
+#: when, on a segment between consecutive common frames sampled at its ends and middle, they
+#: come within twice this radius [m].
+TRAJNET_PERSON_RADIUS_M = 0.1
+#: Parts each segment is cut into for that test (2: its two ends and its middle).
+TRAJNET_INTERPOLATION_PARTS = 2
+#: Targets whose collisions are tested at once.
+TARGETS_PER_CHUNK = 2048
+
+
+def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np.ndarray
+                       ) -> np.ndarray:
+    """Whether each primary path collides with any of its others, Trajnet++'s way.
+
+    Between consecutive steps where the other is known (its common frames with the primary's
+    prediction, gaps skipped over as Trajnet++ does), both paths are sampled at
+    ``TRAJNET_INTERPOLATION_PARTS + 1`` equally spaced points, paired in order; a distance of
+    at most 2 × ``TRAJNET_PERSON_RADIUS_M`` is a collision.
+
+    Args:
+        primary: (N, T, 2) predicted paths [m]; others: (N, K, T, 2) [m]; others_known: (N, K,
+            T) bool (False: that other is not there at that step, or is no one).
+
+    Returns:
+        (N,) bool.
+    """
+    n_steps = primary.shape[1]
+    # Index of the next known step after each step (n_steps: none).
+    following = np.full(others_known.shape, n_steps)
+    after = np.full(others_known.shape[:2], n_steps)
+    for step in range(n_steps - 1, -1, -1):
+        following[:, :, step] = after
+        after = np.where(others_known[:, :, step], step, after)
+    fractions = np.linspace(0.0, 1.0, TRAJNET_INTERPOLATION_PARTS + 1)
+    hit = np.zeros(others_known.shape[:2], bool)
+    threshold = 2 * TRAJNET_PERSON_RADIUS_M
+    for step in range(n_steps - 1):
+        nxt = following[:, :, step]
+        segment = others_known[:, :, step] & (nxt < n_steps)
+        if not segment.any():
+            continue
+        safe = np.minimum(nxt, n_steps - 1)
+        p0 = primary[:, None, step]  # (N, 1, 2)
+        p1 = np.take_along_axis(primary[:, None], safe[..., None, None], axis=2)[:, :, 0]
+        q0 = others[:, :, step]
+        q1 = np.take_along_axis(others, safe[..., None, None], axis=2)[:, :, 0]
+        gap = [np.linalg.norm((p0 + f * (p1 - p0)) - (q0 + f * (q1 - q0)), axis=-1)
+               for f in fractions]
+        hit |= segment & (np.min(gap, axis=0) <= threshold)
+    return hit.any(axis=1)
+
+
+def trajnet_collision_rates(positions: np.ndarray, future: np.ndarray, future_mask: np.ndarray,
+                            agent_mask: np.ndarray, target_mask: np.ndarray
+                            ) -> dict[str, float]:
+    """Trajnet++'s Col-I and Col-II [% of targets], each target as a scene's primary.
+
+    Col-I: the target's prediction collides with another agent's prediction, over the
+    targets with another agent; Col-II: it collides with another agent's true future, over
+    all targets (Trajnet++'s evaluator: ``trajnet_evaluator.py``).
+
+    Args:
+        positions: (S, A, T, 2) predictions [m]; future: (S, A, T, 2) truth [m];
+            future_mask: (S, A, T); agent_mask: (S, A) predicted agents; target_mask: (S, A).
+    """
+    scenes, rows = np.nonzero(target_mask)
+    if not len(scenes):
+        return {"col1": float("nan"), "col2": float("nan"), "targets": 0}
+    n_agents = agent_mask.shape[1]
+    col1, col2, has_other = [], [], []
+    for start in range(0, len(scenes), TARGETS_PER_CHUNK):  # (N, A, T, 2) copies stay small
+        s, r = scenes[start:start + TARGETS_PER_CHUNK], rows[start:start + TARGETS_PER_CHUNK]
+        not_self = np.arange(n_agents)[None] != r[:, None]  # (N, A)
+        predicted = agent_mask[s] & not_self
+        primary = positions[s, r]
+        col1.append(trajnet_collisions(primary, positions[s], np.broadcast_to(
+            predicted[..., None], (*predicted.shape, primary.shape[1]))))
+        col2.append(trajnet_collisions(primary, future[s], future_mask[s] & not_self[..., None]))
+        has_other.append(predicted.any(axis=1))
+    hit1, hit2, other = np.concatenate(col1), np.concatenate(col2), np.concatenate(has_other)
+    return {"col1": float(100 * hit1[other].mean()) if other.any() else float("nan"),
+            "col2": float(100 * hit2.mean()), "targets": len(scenes)}

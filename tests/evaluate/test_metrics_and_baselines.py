@@ -78,7 +78,7 @@ def test_evaluate_cli_json_contract(data_root, tmp_path, capsys):
     for scene in ("eth", "zara01"):
         for name in ("cv", "cv3"):
             entry = results["scenes"][scene][name]
-            assert set(entry) == {"ade", "fde", "windows", "collision_rate"}
+            assert set(entry) == {"ade", "fde", "windows", "collision_rate", "col1", "col2"}
     cv = results["average"]["cv"]
     assert cv["ade"] == pytest.approx((results["scenes"]["eth"]["cv"]["ade"]
                                        + results["scenes"]["zara01"]["cv"]["ade"]) / 2)
