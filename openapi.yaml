@@ -319,6 +319,69 @@ paths:
                 status: 503
                 detail: the model is still loading
                 instance: /v1/...
+  /v1/sessions/{session_id}/events:
+    get:
+      tags:
+      - sessions
+      summary: The session's snapshots as they are applied (server-sent events, for
+        the viewer)
+      operationId: session_events_v1_sessions__session_id__events_get
+      parameters:
+      - name: session_id
+        in: path
+        required: true
+        schema:
+          type: string
+          pattern: ^[A-Za-z0-9._~-]{1,64}$
+          description: 1-64 of A-Z a-z 0-9 . _ ~ -
+          title: Session Id
+        description: 1-64 of A-Z a-z 0-9 . _ ~ -
+      responses:
+        '200':
+          description: 'one `snapshot` event per applied snapshot: `observed` positions,
+            `groups`, the session''s `obstacles`, `plans` and the `prediction` answered'
+          content:
+            text/event-stream:
+              schema:
+                type: string
+        '401':
+          description: No valid API key (only when keys are configured)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/unauthorized
+                title: Unauthorized
+                status: 401
+                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                instance: /v1/...
+        '422':
+          description: 'Invalid input: each field named, with the reason (malformed
+            JSON: field ''body'')'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/invalid-request
+                title: Invalid request
+                status: 422
+                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
+                  more than 15.0 m/s'
+                instance: /v1/...
+        '503':
+          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              example:
+                type: https://sfmgnet.invalid/problems/not-ready
+                title: Not ready
+                status: 503
+                detail: the model is still loading
+                instance: /v1/...
   /v1/predict:
     post:
       tags:

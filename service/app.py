@@ -30,7 +30,7 @@ from service.problems import (
     handle_validation,
 )
 from service.redis_store import RedisSessionStore
-from service.routes import operations, prediction, sessions
+from service.routes import operations, prediction, sessions, viewer
 from service.session_store import MemorySessionStore, SessionStore
 from service.settings import Settings
 from sfmgnet.cpus import allowed_cpus, set_thread_cpus
@@ -109,7 +109,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                          description=DESCRIPTION)
     app.state.service, app.state.api_keys, app.state.metrics = service, api_keys, metrics
     app.state.settings = settings
-    for router in (sessions.router, prediction.router, operations.router):
+    for router in (sessions.router, prediction.router, operations.router, viewer.router):
         app.include_router(router)
     app.add_exception_handler(Problem, handle_problem)
     app.add_exception_handler(RequestValidationError, handle_validation)

@@ -32,6 +32,7 @@ from service.schemas import (
     SessionState,
     SnapshotRequest,
 )
+from service.session_events import SessionEvents, viewer_frame
 from service.session_rules import refusal, session_not_found, session_state
 from service.session_store import (
     Session,
@@ -74,6 +75,8 @@ class PredictionService:
         #: The engine worker's CPU set, when pinned (``service.app``'s lifespan sets it).
         self.engine_cpus: frozenset[int] | None = None
         self._batcher: EngineBatcher | None = None
+        #: Who watches which session (the viewer's server-sent events).
+        self.events = SessionEvents()
 
     # ------------------------------------------------------------------ life cycle
     async def load(self, model_path: Any, ort_threads: int) -> None:
@@ -118,16 +121,24 @@ class PredictionService:
             return new_session(owner, session_id, body.frame_id,
                                [tuple(d) for d in body.destinations], self.goal_config)
 
+        obstacles: Any = None
+
         async def apply(session: Session) -> dict[str, Any]:
-            return await self.observe_and_predict(session, body, engine)
+            nonlocal obstacles
+            answer = await self.observe_and_predict(session, body, engine)
+            obstacles = session.obstacles
+            return answer
 
         try:
-            return await apply_snapshot(self.store, owner, session_id, create, apply)
+            answer = await apply_snapshot(self.store, owner, session_id, create, apply)
         except SessionBusyError as error:
             raise Problem(503, "Session busy", f"{error}; retry",
                           headers={"Retry-After": "1"}) from error
         except StoreUnavailableError as error:
             raise store_unavailable() from error
+        if self.events.watched(owner, session_id):  # stored: now the viewer may see it
+            self.events.publish(owner, session_id, viewer_frame(body, obstacles, answer))
+        return answer
 
     async def session_state(self, owner: str, session_id: str) -> SessionState:
         session, _ = await self._store_call(self.store.load(owner, session_id))

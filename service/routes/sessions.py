@@ -1,4 +1,5 @@
-"""Sessions: snapshots in, predicted horizons out; a session's state; forgetting it."""
+"""Sessions: snapshots in, predicted horizons out; a session's state; its live events (the
+viewer's); forgetting it."""
 
 from __future__ import annotations
 
@@ -6,12 +7,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Response
 from fastapi import Path as PathParam
+from fastapi.responses import StreamingResponse
 
 from service.deps import Owner, Service
-from service.problems import problem_responses
+from service.problems import Problem, problem_responses
 from service.routes.encoding import OrjsonRoute, json_body
 from service.routes.examples import example
 from service.schemas import PredictionResponse, SessionState, SnapshotRequest
+from service.session_events import TooManyWatchersError
 
 SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
 SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,
@@ -42,3 +45,22 @@ async def get_session(session_id: SessionId, service: Service, owner: Owner) -> 
 async def delete_session(session_id: SessionId, service: Service, owner: Owner) -> Response:
     await service.delete(owner, session_id)
     return Response(status_code=204)
+
+
+@router.get("/{session_id}/events", summary="The session's snapshots as they are applied "
+            "(server-sent events, for the viewer)",
+            response_class=StreamingResponse,
+            responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+                             "description": "one `snapshot` event per applied snapshot: "
+                             "`observed` positions, `groups`, the session's `obstacles`, "
+                             "`plans` and the `prediction` answered"},
+                       **problem_responses(401, 422, 503)})
+async def session_events(session_id: SessionId, service: Service, owner: Owner
+                         ) -> StreamingResponse:
+    try:
+        events = service.events.stream(owner, session_id)
+    except TooManyWatchersError as error:
+        raise Problem(503, "Too many watchers", str(error),
+                      headers={"Retry-After": "5"}) from error
+    return StreamingResponse(events, media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

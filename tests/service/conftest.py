@@ -3,6 +3,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -122,3 +123,35 @@ def server() -> Iterator[str]:
     assert "Application shutdown complete" in output
     # No request may have reached the last-resort 500 handler during the whole session.
     assert "unhandled error" not in output, output[output.find("unhandled error"):][:3000]
+
+
+#: CI (.ci/run) installs Debian's chromium and chromium-driver and sets
+#: SFMGNET_REQUIRE_BROWSER=1, so there a missing browser fails a browser test instead of
+#: skipping it.
+REQUIRED = os.environ.get("SFMGNET_REQUIRE_BROWSER") == "1"
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+
+
+@pytest.fixture
+def browser():
+    missing = [name for name, path in (("chromium", CHROMIUM), ("chromedriver", DRIVER))
+               if path is None]
+    if missing:
+        what = " and ".join(missing)
+        if REQUIRED:
+            pytest.fail(f"{what} not installed (.ci/run installs Debian's chromium and "
+                        "chromium-driver)")
+        pytest.skip(f"no {what} here; CI runs this test (SFMGNET_REQUIRE_BROWSER=1)")
+    from selenium import webdriver
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                     # No name resolves and every other request goes to a dead proxy: the
+                     # page can only use what the local server serves.
+                     "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
+                     "--proxy-server=http://127.0.0.1:9", "--proxy-bypass-list=127.0.0.1"):
+        options.add_argument(argument)
+    driver = webdriver.Chrome(options=options, service=webdriver.ChromeService(DRIVER))
+    yield driver
+    driver.quit()

@@ -83,6 +83,8 @@ def test_the_images_steps_give_a_server_that_answers(tmp_path, predict_body):
         assert loaded["compiled"] == [8, 16, 24, 32], loaded["compiled"]
         schema = httpx.get(f"{url}/openapi.json", timeout=10).json()
         assert "examples" in str(schema["paths"]["/v1/predict"])  # the packaged examples
+        for page in ("/viewer", "/viewer/viewer.js"):  # the packaged viewer
+            assert httpx.get(f"{url}{page}", timeout=10).status_code == 200, page
     finally:
         server.terminate()
         server.wait(timeout=30)

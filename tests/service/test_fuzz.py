@@ -21,7 +21,10 @@ def test_schemathesis_finds_nothing_with_every_check_and_phase(server):
     run = subprocess.run(
         [str(st), "--config-file", str(CONFIG), "run", f"{server}/openapi.json",
          "--checks", "all", "--phases", "examples,coverage,fuzzing,stateful",
-         "--max-examples", EXAMPLES_PER_OPERATION, "--seed", SEED, "--no-color"],
+         "--max-examples", EXAMPLES_PER_OPERATION, "--seed", SEED, "--no-color",
+         # The session's event stream never ends (server-sent events): schemathesis would
+         # wait on it forever. tests/service/test_viewer.py tests it, auth and owners included.
+         "--exclude-path-regex", "/events$"],
         capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
-    assert "Selected: 9/9" in run.stdout and "Tested: 9" in run.stdout, run.stdout[-3000:]
+    assert "Selected: 9/10" in run.stdout and "Tested: 9" in run.stdout, run.stdout[-3000:]
