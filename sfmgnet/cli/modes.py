@@ -98,7 +98,8 @@ def cmd_calibrate_modes(args: argparse.Namespace) -> None:
         update_card(card_path, calibration.to_dict())
         print(f"updated {card_path}")
     print(f"rank logits {[round(v, 3) for v in calibration.rank_logits]}, "
-          f"log μ weight {calibration.log_mu_weight:.3f} (fitted on {', '.join(names)})")
+          f"log μ weight {calibration.log_mu_weight:.3f}, uniform weight "
+          f"{calibration.uniform_weight:.2f} (fitted on {', '.join(names)})")
     print(f"wrote {out}")
 
 

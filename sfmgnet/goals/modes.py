@@ -12,7 +12,9 @@ probable hypothesis is best in 28% of windows at a mean μ of 0.48), so a candid
 probability is a softmax over the candidates of ``rank_logit[r] + log_mu_weight · log μ``
 (rank 0 has no μ term), whose 1 + (H + 1) numbers are fitted by maximum likelihood of which
 candidate is closest to the truth on the model's training scenes
-(:mod:`sfmgnet.train.mode_calibration`) and stored in the model card. The M modes returned
+(:mod:`sfmgnet.train.mode_calibration`), mixed with a share ``uniform_weight`` of the
+uniform distribution over the candidates (chosen across the training scenes), and stored in
+the model card. The M modes returned
 are the M most probable candidates, most probable first; the remainder is the probability of
 the rest.
 
@@ -49,6 +51,10 @@ class ModeCalibration:
 
     rank_logits: tuple[float, ...]
     log_mu_weight: float
+    #: Weight of the uniform distribution over a track's candidates mixed into the softmax:
+    #: what a calibration fitted on some scenes must concede on others (chosen by fitting on
+    #: one training scene and scoring on another, sfmgnet.train.mode_calibration).
+    uniform_weight: float = 0.0
 
     @classmethod
     def uncalibrated(cls, n_hypotheses: int) -> ModeCalibration:
@@ -56,14 +62,18 @@ class ModeCalibration:
         return cls((0.0,) * (n_hypotheses + 1), 1.0)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rank_logits": list(self.rank_logits), "log_mu_weight": self.log_mu_weight}
+        return {"rank_logits": list(self.rank_logits), "log_mu_weight": self.log_mu_weight,
+                "uniform_weight": self.uniform_weight}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ModeCalibration:
         logits = tuple(float(v) for v in data["rank_logits"])
         if len(logits) < 2 or not all(np.isfinite(logits)):
             raise ValueError(f"mode calibration: rank_logits {data['rank_logits']!r}")
-        return cls(logits, float(data["log_mu_weight"]))
+        uniform = float(data.get("uniform_weight", 0.0))
+        if not 0.0 <= uniform <= 1.0:
+            raise ValueError(f"mode calibration: uniform_weight {uniform} outside [0, 1]")
+        return cls(logits, float(data["log_mu_weight"]), uniform)
 
     def logits(self, ranked_mu: np.ndarray) -> np.ndarray:
         """(N, H + 1) candidate logits from the hypotheses' μ sorted decreasing, (N, H)."""
@@ -82,7 +92,12 @@ class ModeCalibration:
         """(N, H + 1) candidate probabilities, summing to 1 per track."""
         logits = self.logits(ranked_mu)
         weights = np.exp(logits - logits.max(axis=1, keepdims=True))
-        return weights / weights.sum(axis=1, keepdims=True)
+        softmax = weights / weights.sum(axis=1, keepdims=True)
+        if self.uniform_weight <= 0.0:
+            return softmax
+        real = np.isfinite(logits)
+        uniform = real / real.sum(axis=1, keepdims=True)
+        return (1.0 - self.uniform_weight) * softmax + self.uniform_weight * uniform
 
 
 @dataclass(frozen=True)

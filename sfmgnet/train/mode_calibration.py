@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -62,20 +63,49 @@ def fit_mode_calibration(ade: np.ndarray, ranked_mu: np.ndarray) -> ModeCalibrat
     return ModeCalibration(tuple(float(v) for v in logits), float(weight.item()))
 
 
+#: Uniform weights tried across the training scenes.
+UNIFORM_WEIGHTS = tuple(round(0.05 * k, 2) for k in range(13))
+
+
+def best_candidate_nll(calibration: ModeCalibration, ade: np.ndarray, ranked_mu: np.ndarray
+                       ) -> float:
+    """Mean −log P(the candidate closest to the truth) under ``calibration`` [nats]."""
+    probability = calibration.probabilities(ranked_mu)[np.arange(len(ade)), ade.argmin(axis=1)]
+    return float(-np.log(np.maximum(probability, 1e-300)).mean())
+
+
+def choose_uniform_weight(per_scene: list[tuple[np.ndarray, np.ndarray]]
+                          ) -> tuple[float, dict[str, float]]:
+    """The uniform weight that transfers best between the training scenes: for every ordered
+    pair, fit on one and score the other's best-candidate NLL; the weight of the lowest mean.
+    One scene: 0 (nothing to transfer to). Returns it and the mean NLL of every weight."""
+    if len(per_scene) < 2:
+        return 0.0, {}
+    pairs = [(i, j) for i in range(len(per_scene)) for j in range(len(per_scene)) if i != j]
+    fitted = {i: fit_mode_calibration(*per_scene[i]) for i in {i for i, _ in pairs}}
+    scores = {w: float(np.mean([best_candidate_nll(replace(fitted[i], uniform_weight=w),
+                                                   *per_scene[j]) for i, j in pairs]))
+              for w in UNIFORM_WEIGHTS}
+    return min(scores, key=scores.__getitem__), scores
+
+
 def calibrate_modes(modes: NetworkModes, scenes: Mapping[str, WindowBatch]
                     ) -> tuple[ModeCalibration, dict[str, Any]]:
-    """Fit on every target window of ``scenes``; returns the calibration and a report (per
-    scene: windows and how often each rank was best)."""
-    errors, mus, report = [], [], {}
+    """Fit on every target window of ``scenes``, the uniform weight chosen across them;
+    returns the calibration and a report (per scene: windows and how often each rank was
+    best; the held-out NLL of each uniform weight)."""
+    per_scene, report = [], {}
     for name, windows in scenes.items():
         ade, mu = candidate_errors(modes, windows)
-        errors.append(ade)
-        mus.append(mu)
+        per_scene.append((ade, mu))
         best = np.bincount(ade.argmin(axis=1), minlength=ade.shape[1]) / max(len(ade), 1)
         report[name] = {"windows": len(ade), "best_by_rank": best.round(4).tolist()}
         logger.info("%s: %d windows, best by rank %s", name, len(ade), best.round(3).tolist())
-    calibration = fit_mode_calibration(np.concatenate(errors), np.concatenate(mus))
-    return calibration, report
+    weight, scores = choose_uniform_weight(per_scene)
+    report["uniform_weight_held_out_nll"] = scores
+    calibration = fit_mode_calibration(np.concatenate([a for a, _ in per_scene]),
+                                       np.concatenate([m for _, m in per_scene]))
+    return replace(calibration, uniform_weight=weight), report
 
 
 def save_mode_calibration(path: Path, calibration: ModeCalibration, scenes: list[str],
