@@ -211,9 +211,11 @@ def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
 
 def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, horizon: int,
                estimate: GoalEstimate | None, found_modes: SceneModes | None = None,
-               planned: Collection[str] = ()) -> list[dict[str, Any]]:
+               planned: Collection[str] = (), with_forces: bool = True
+               ) -> list[dict[str, Any]]:
     """The response's agents (:class:`AgentPrediction` bodies), in ``tracks`` order: the ready
-    ones are the rows of ``prediction`` in order, the others warming up.
+    ones are the rows of ``prediction`` in order, the others warming up; ``with_forces``
+    False: trajectories only (a candidate's agents).
 
     Trajectories and forces stay numpy views, for :func:`json_bytes` to write straight from
     the arrays: turning a 1000-agent batch into Python floats alone took 20 ms.
@@ -231,14 +233,17 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
     answered = 0 if prediction is None else len(prediction.positions)
     if answered != ready:
         raise RuntimeError(f"the engine answered {answered} agents for {ready} ready tracks")
-    rows: Iterator[tuple[np.ndarray, tuple[np.ndarray, ...]]] = iter(())
+    rows: Iterator[tuple[np.ndarray, tuple[np.ndarray, ...] | None]] = iter(())
     if prediction is not None:
         # Row views of C-contiguous (A, h, 2) arrays, as orjson writes arrays; iterating an
         # array makes its row views in C (a 1000-agent batch: 1.5 ms less than indexing).
-        by_force = [np.ascontiguousarray(prediction.forces[:, :horizon, k])
-                    for k in range(len(PREDICTED_FORCES))]
-        rows = zip(np.ascontiguousarray(prediction.positions[:, :horizon]),
-                   zip(*by_force, strict=True), strict=True)
+        positions = np.ascontiguousarray(prediction.positions[:, :horizon])
+        if with_forces:
+            by_force = [np.ascontiguousarray(prediction.forces[:, :horizon, k])
+                        for k in range(len(PREDICTED_FORCES))]
+            rows = zip(positions, zip(*by_force, strict=True), strict=True)
+        else:
+            rows = ((trajectory, None) for trajectory in positions)
     out, row = [], 0
     for track, goal in zip(tracks, goals, strict=True):
         if not track.ready:
@@ -250,7 +255,8 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
             row += 1
             continue
         agent = _agent(track.id, "predicted", None, trajectory,
-                       dict(zip(PREDICTED_FORCES, forces, strict=True)), goal)
+                       None if forces is None else dict(zip(PREDICTED_FORCES, forces,
+                                                            strict=True)), goal)
         if found_modes is not None:
             agent["modes"], agent["mode_remainder"] = modes_out(found_modes, row, horizon)
         row += 1
@@ -269,9 +275,8 @@ def candidate_out(tracks: Sequence[Track], prediction: ScenePrediction, horizon:
     is_planned = np.array([t.id in planned for t in ready], bool)
     found = plan_clearance(prediction.positions[:, :horizon], is_planned, clearance_m)
     nobody = found.closest_person < 0
-    agents = agents_out(tracks, prediction, horizon, None, planned=planned)
-    for agent in agents:  # trajectories only: forces and goals are the request's own answer
-        agent["forces"] = None
+    # Trajectories only: forces and goals are the request's own answer.
+    agents = agents_out(tracks, prediction, horizon, None, planned=planned, with_forces=False)
     return {"agents": agents,
             "min_distance_m": None if nobody else found.min_distance_m,
             "closest_agent": None if nobody else ready[found.closest_person].id,

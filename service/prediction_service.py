@@ -46,7 +46,6 @@ from service.stateless_goals import SceneHistoryError, goal_estimates
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, ScenePrediction
-from sfmgnet.goals.modes import ModeCalibration
 
 logger = logging.getLogger("service")
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
@@ -319,11 +318,10 @@ class PredictionService:
         graph whose card has none refuses modes with a 422 naming ``field``."""
         if n_modes <= 1:
             return None
-        data = engine.card.get("mode_calibration")
-        if not data:
+        if engine.mode_calibration is None:
             raise invalid(field, f"{engine.model_path.name} has no mode calibration in its "
                                  "card (run `sfmgnet calibrate-modes`, then export it)")
-        return ModeCalibration.from_dict(data)
+        return engine.mode_calibration
 
     # ------------------------------------------------------------------ engine plumbing
     def check_agent_count(self, count: int, field: str) -> None:

@@ -11,7 +11,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +32,7 @@ from sfmgnet.engine_contract import (
     contract_description,
     fixed_shape,
 )
+from sfmgnet.goals.modes import ModeCalibration
 from sfmgnet.hashing import file_sha256
 
 logger = logging.getLogger(__name__)
@@ -254,6 +255,14 @@ class Engine:
                                          initargs=(allowed_cpus(),))
                       if self.parallel_calls > 1 else None)
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+        try:  # a card's mode probabilities are read once, here (None: it has none)
+            calibration = self.card.get("mode_calibration")
+            #: How this graph's modes get their probabilities (sfmgnet.goals.modes).
+            self.mode_calibration = (ModeCalibration.from_dict(calibration) if calibration
+                                     else None)
+        except (KeyError, TypeError, ValueError) as error:
+            raise ModelCardError(f"model card {card_path}: mode_calibration: {error}"
+                                 ) from error
         self.compiled = (CompiledRollout.load(self.card, model_path.parent) if compiled
                          else CompiledRollout([], "turned off"))
         #: Calls of :meth:`run_padded` by the path that served them.
@@ -291,6 +300,13 @@ class Engine:
         self.path_calls["onnxruntime"] += 1
         return tuple(self.session.run(list(OUTPUT_NAMES), batch))
 
+    def _map_calls(self, run: Callable[[list[int]], Any], chunks: list[list[int]]
+                   ) -> list[Any]:
+        """``run`` on every chunk, ``parallel_calls`` at a time when there are several."""
+        if self._pool is not None and len(chunks) > 1:
+            return list(self._pool.map(run, chunks))
+        return [run(chunk) for chunk in chunks]
+
     def run_many_padded(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
         """The graph on many scenes already padded to one agent count (an evaluation's
         windows: univ's 946 scenes hold 20 to 75 agents in 75 slots), as :meth:`predict` runs
@@ -317,8 +333,7 @@ class Engine:
                      for name, value in inputs.items()}
             return scenes, slots, self.run_padded(batch)
 
-        outputs = (list(self._pool.map(run, chunks)) if self._pool is not None and len(chunks) > 1
-                   else [run(chunk) for chunk in chunks])
+        outputs = self._map_calls(run, chunks)
         results = tuple(np.zeros(fixed_shape(shape, {"S": n_scenes, "A": n_slots}), np.float64)
                         for shape, _, _ in OUTPUTS.values())
         for scenes, slots, parts in outputs:
@@ -342,8 +357,7 @@ class Engine:
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
             return self.run_padded(_padded([scenes[i] for i in chunk], module_mask))
 
-        outputs = (list(self._pool.map(run, chunks)) if self._pool is not None and len(chunks) > 1
-                   else [run(chunk) for chunk in chunks])
+        outputs = self._map_calls(run, chunks)
         results: list[ScenePrediction | None] = [None] * len(scenes)
         for chunk, (positions, velocities, forces) in zip(chunks, outputs, strict=True):
             for j, i in enumerate(chunk):

@@ -22,16 +22,14 @@ def multimodal_predictors(predictors: list[Any], args: argparse.Namespace) -> li
         load_mode_calibration,
         modes_path_for,
     )
-    from sfmgnet.goals.modes import ModeCalibration
 
     chosen: list[Any] = []
     for predictor in predictors:
         if not hasattr(predictor, "run_inputs"):
             continue
         if predictor.name == "sfmgnet-onnx":
-            data = predictor.engine.card.get("mode_calibration")
             source = f"{args.onnx_model}'s card"
-            calibration = ModeCalibration.from_dict(data) if data else None
+            calibration = predictor.engine.mode_calibration
         else:
             model = (args.synthetic_model if predictor.name.startswith("sfmgnet-synthetic")
                      else args.model)

@@ -77,15 +77,20 @@ def read_trajnet(path: Path) -> list[TrajnetScene]:
     return out
 
 
+def scene_row(scene: TrajnetScene, last_frame: int) -> str:
+    """The ``scene`` line of ``scene``, ending at ``last_frame``."""
+    return json.dumps({"scene": {"id": scene.scene_id, "p": scene.primary,
+                                 "s": int(scene.frames[0]), "e": last_frame,
+                                 "fps": scene.fps}}) + "\n"
+
+
 def write_trajnet(path: Path, scenes: list[TrajnetScene]) -> None:
     """Scenes as a Trajnet++ file (scene rows, then their annotated track rows, full
     precision); a pedestrian in several scenes is written once per frame."""
     written: set[tuple[int, int]] = set()
     with open(path, "w", encoding="utf-8") as out:
         for scene in scenes:
-            out.write(json.dumps({"scene": {"id": scene.scene_id, "p": scene.primary,
-                                            "s": int(scene.frames[0]), "e": int(scene.frames[-1]),
-                                            "fps": scene.fps}}) + "\n")
+            out.write(scene_row(scene, int(scene.frames[-1])))
         for scene in scenes:
             for row, pedestrian in enumerate(scene.ids.tolist()):
                 for k, frame in enumerate(scene.frames.tolist()):
@@ -114,10 +119,7 @@ def write_predictions(path: Path, predictions: list[TrajnetPrediction]) -> None:
     with open(path, "w", encoding="utf-8") as out:
         for found in predictions:
             scene = found.scene
-            out.write(json.dumps({"scene": {"id": scene.scene_id, "p": scene.primary,
-                                            "s": int(scene.frames[0]),
-                                            "e": int(found.frames[-1]), "fps": scene.fps}})
-                      + "\n")
+            out.write(scene_row(scene, int(found.frames[-1])))
             for pedestrian, path_xy in zip(found.ids.tolist(), found.positions.tolist(),
                                            strict=True):
                 for frame, (x, y) in zip(found.frames.tolist(), path_xy, strict=True):

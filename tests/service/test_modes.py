@@ -109,3 +109,15 @@ def test_batch_scores_min_errors_over_the_modes_per_scene(client, predict_body):
         np.testing.assert_allclose(mine["trajectory"] or [], alone["trajectory"] or [],
                                    atol=1e-6)
     assert all(len(a["modes"]) == 4 for a in again["agents"] if a["status"] == "predicted")
+
+
+def test_a_card_with_a_broken_mode_calibration_is_refused_at_load(tmp_path):
+    from sfmgnet.engine import ModelCardError
+
+    card = json.loads(SHIPPED.with_suffix(".json").read_text())
+    card["mode_calibration"] = {"rank_logits": [0.0, float("nan")], "log_mu_weight": 1.0}
+    card.pop("compiled", None)
+    shutil.copy(SHIPPED, tmp_path / "broken.onnx")
+    (tmp_path / "broken.json").write_text(json.dumps(card))
+    with pytest.raises(ModelCardError, match="mode_calibration"):
+        Engine(tmp_path / "broken.onnx", warm_up=False, compiled=False)
