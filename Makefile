@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[serve,train,export,plot,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[serve,train,export,plot,ros,dev]"
 	touch $@ $(SERVE_STAMP)
 
 $(SERVE_STAMP): pyproject.toml
