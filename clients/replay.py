@@ -28,6 +28,13 @@ class Frame:
     snapshot: dict[str, Any]
 
 
+def present_groups(recording: Recording, present: set[str]) -> list[list[str]]:
+    """The recording's groups as they are among the ``present`` ids: each cut to its present
+    members, kept if two or more are."""
+    groups = [[str(m) for m in group if str(m) in present] for group in recording.groups]
+    return [group for group in groups if len(group) > 1]
+
+
 def recording_frames(recording: Recording, first: int | None = None, last: int | None = None,
                      frame_id: str = "world") -> list[Frame]:
     """One snapshot per annotated frame in [first, last]; obstacles ride on the first one
@@ -47,10 +54,9 @@ def recording_frames(recording: Recording, first: int | None = None, last: int |
             "timestamp": round(frame * frame_s, 6),
             "agents": [{"id": str(int(tracks.agent_id[r])),
                         "position": tracks.position[r].tolist()} for r in rows],
-            "groups": [[str(m) for m in g if str(m) in present] for g in recording.groups],
+            "groups": present_groups(recording, present),
             "frame_id": frame_id,
         }
-        snapshot["groups"] = [g for g in snapshot["groups"] if len(g) > 1]
         if n == 0 and (len(recording.segments) or len(recording.circles)):
             snapshot["obstacles"] = {
                 "segments": recording.segments.tolist(),
@@ -58,6 +64,32 @@ def recording_frames(recording: Recording, first: int | None = None, last: int |
                             for c in recording.circles if c[2] > 0]}
         out.append(Frame(int(frame), snapshot["timestamp"], snapshot))
     return out
+
+
+class Pacer:
+    """When each message of a recording is due: at ``speed`` × its own clock from the first
+    one (``speed`` 0: each as soon as the one before is answered).
+
+    Times are ``time.perf_counter()`` seconds; a recording's times are seconds of its clock.
+    """
+
+    def __init__(self, speed: float) -> None:
+        if speed < 0:
+            raise ValueError(f"speed: must be >= 0, got {speed}")
+        self.speed = speed
+        self._origin: tuple[float, float] | None = None  # (perf_counter, recording) [s]
+
+    def wait(self, recording_s: float) -> float:
+        """Sleep until the message at ``recording_s`` is due; its due time."""
+        now = time.perf_counter()
+        if self._origin is None:
+            self._origin = (now, recording_s)
+        if self.speed == 0:
+            return now
+        due = self._origin[0] + (recording_s - self._origin[1]) / self.speed
+        if due > now:
+            time.sleep(due - now)
+        return due
 
 
 @dataclass
@@ -81,10 +113,9 @@ def replay(client: SFMGNetClient, frames: Sequence[Frame], session_id: str,
     """Send every frame to ``session_id`` (``speed`` × real time; 0: as fast as possible)."""
     result = ReplayResult()
     started = time.perf_counter()
-    for n, frame in enumerate(frames):
-        if speed > 0 and n:
-            due = started + (frame.timestamp_s - frames[0].timestamp_s) / speed
-            time.sleep(max(0.0, due - time.perf_counter()))
+    pacer = Pacer(speed)
+    for frame in frames:
+        pacer.wait(frame.timestamp_s)
         response = client.snapshot(session_id, frame.snapshot)
         for agent in response.agents:
             if agent.status == "predicted" and agent.trajectory is not None:
