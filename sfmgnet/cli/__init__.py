@@ -10,12 +10,12 @@ import sys
 from collections.abc import Callable, Sequence
 
 from sfmgnet import __version__
-from sfmgnet.cli import evaluate, export, figures, modes, serve, simulate, train
+from sfmgnet.cli import evaluate, export, figures, modes, replay, serve, simulate, train
 from sfmgnet.cli.common import CommandError
 
 __all__ = ["CommandError", "build_parser", "main"]
 #: The subcommand modules, in the order ``--help`` lists them.
-FAMILIES = (simulate, evaluate, train, modes, export, serve, figures)
+FAMILIES = (simulate, evaluate, train, modes, export, serve, replay, figures)
 
 
 def build_parser() -> argparse.ArgumentParser:

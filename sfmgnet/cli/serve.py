@@ -1,24 +1,13 @@
-"""``sfmgnet serve``, ``replay`` and ``openapi``: the service (the only place the library
-starts it), a recording streamed into it, its schema."""
+"""``sfmgnet serve`` and ``openapi``: the service (the only place the library starts it) and
+its schema."""
 
 from __future__ import annotations
 
 import argparse
-import logging
-import time
 from pathlib import Path
 from typing import Any
 
-from sfmgnet.cli.common import (
-    DATA_ROOT_HELP,
-    CommandError,
-    data_root_of,
-    frame_range,
-    non_negative_float,
-)
-
-logger = logging.getLogger("sfmgnet")
-
+from sfmgnet.cli.common import CommandError
 
 #: The ``serve`` flag of each setting it sets (service/settings.py).
 SERVE_FLAGS = {"model_path": "--model", "api_keys_file": "--api-keys-file",
@@ -82,48 +71,6 @@ def cmd_openapi(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}")
 
 
-def cmd_replay(args: argparse.Namespace) -> None:
-    """Stream a real scene into a service session and score its predictions."""
-    import json
-
-    import httpx
-
-    from clients.http_client import SFMGNetAPIError, SFMGNetClient
-    from clients.replay import plot_replay, recording_frames, replay
-    from sfmgnet.data import SceneUnavailableError, load_scene
-
-    try:
-        recording = load_scene(data_root_of(args), args.scene).recording(args.recording)
-    except (SceneUnavailableError, KeyError) as error:
-        raise CommandError(str(error).strip("'\"")) from error
-    logging.getLogger("httpx").setLevel(logging.WARNING)  # not one line per snapshot
-    first, last = args.frames if args.frames else (None, None)
-    frames = recording_frames(recording, first, last, frame_id=f"{args.scene}_world")
-    if not frames:
-        raise CommandError("--frames: no annotated frame in that range")
-    session_id = args.session_id or f"replay-{args.scene}-{int(time.time())}"
-    with SFMGNetClient(args.url, api_key=args.api_key, timeout_s=30.0) as client:
-        try:
-            result = replay(client, frames, session_id, args.speed)
-            client.delete_session(session_id)
-        except SFMGNetAPIError as error:
-            raise CommandError(f"server refused: {error}") from error
-        except httpx.TransportError as error:
-            raise CommandError(f"--url {args.url}: {error}") from error
-    summary = result.summary()
-    print(f"replayed {len(frames)} frames of {args.scene} in {summary['seconds']:.1f} s: "
-          f"{summary['predictions']} predictions, {summary['scored']} scored")
-    if summary["scored"]:
-        print(f"ADE {summary['ade']:.3f} m, FDE {summary['fde']:.3f} m")
-    if args.out:
-        try:
-            print(f"wrote {plot_replay(frames, result, args.out)}")
-        except ImportError:
-            logger.warning("matplotlib is missing (the 'plot' extra): no plot")
-    if args.json:
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
-
-
 def register(commands: Any) -> None:
     """Add this module's subcommands to ``commands`` (argparse subparsers)."""
     serve = commands.add_parser(
@@ -150,26 +97,6 @@ def register(commands: Any) -> None:
                             "the others: 'auto' (the last CPU, with one worker on two or more "
                             "CPUs), 'none', or a CPU number")
     serve.set_defaults(handler=cmd_serve)
-
-    replay_cmd = commands.add_parser(
-        "replay", help="stream a real scene into a running service and score it",
-        description="Sends every annotated frame of a recording as a snapshot of one session "
-                    "(real time, or --speed N times it; 0: as fast as possible), then prints "
-                    "ADE/FDE of the predictions made with 8 frames seen and 12 to come.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    replay_cmd.add_argument("--scene", default="eth")
-    replay_cmd.add_argument("--recording", default=None)
-    replay_cmd.add_argument("--frames", type=frame_range, default=None,
-                            help="FIRST:LAST frames (default: the whole recording)")
-    replay_cmd.add_argument("--url", default="http://127.0.0.1:8000")
-    replay_cmd.add_argument("--api-key", default=None)
-    replay_cmd.add_argument("--speed", type=non_negative_float, default=1.0)
-    replay_cmd.add_argument("--session-id", default=None)
-    replay_cmd.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
-    replay_cmd.add_argument("--out", type=Path, default=Path("replay.png"))
-    replay_cmd.add_argument("--json", type=Path, default=None)
-    replay_cmd.set_defaults(handler=cmd_replay)
 
     openapi = commands.add_parser("openapi", help="write the service's OpenAPI schema",
                                   formatter_class=argparse.ArgumentDefaultsHelpFormatter)
