@@ -42,6 +42,8 @@ from service.schemas import PredictionResponse
 LIFETIME_PERIODS = 3
 #: ... or this long where the bag has too few messages to tell [s].
 DEFAULT_LIFETIME_S = 1.0
+
+
 @dataclass(frozen=True)
 class Skipped:
     """A message of the replayed topic that got no answer: its index on the topic, its
@@ -134,6 +136,7 @@ def replay_bag(bag: InputBag, session: SessionSender, speed: float = 1.0, modes:
     Raises:
         BagError: ``write_bag`` exists or cannot be made; the bag is damaged.
     """
+    started = time.perf_counter()  # the replay's time includes opening and closing ``out``
     out = None
     if write_bag is not None:
         lifetime = marker_lifetime_s(bag) if lifetime_s is None else lifetime_s
@@ -147,6 +150,7 @@ def replay_bag(bag: InputBag, session: SessionSender, speed: float = 1.0, modes:
     if out is not None:
         result.write_s = out.busy_s
         result.written = dict(out.counts)
+    result.seconds = time.perf_counter() - started
     return result
 
 
@@ -156,7 +160,6 @@ def _replay(bag: InputBag, session: SessionSender, pacer: Pacer, modes: int,
             ) -> BagReplayResult:
     result = BagReplayResult()
     last_stamp_ns: int | None = None
-    started = time.perf_counter()
     for message in bag.messages():
         if not bag.is_replayed(message):
             if out is not None:
@@ -187,7 +190,6 @@ def _replay(bag: InputBag, session: SessionSender, pacer: Pacer, modes: int,
             out.answer(seen, message.log_time_ns, response)
         if on_answer is not None:
             on_answer(seen, response)
-    result.seconds = time.perf_counter() - started
     return result
 
 

@@ -146,3 +146,12 @@ def test_plot_bag_draws_a_predictions_bag(tmp_path, data_root, bag_server):  # n
                  bag_server.url, "--speed", "0", "--write-bag", str(tmp_path / "out")]) == 0
     assert main(["plot-bag", str(tmp_path / "out"), "--out", str(tmp_path / "bag.png")]) == 0
     assert (tmp_path / "bag.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_without_the_ros_extra_the_bag_commands_say_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "rosbags", None)  # import rosbags: ImportError
+    for command in (["export-bag", str(tmp_path / "out")],
+                    ["replay", "--bag", str(tmp_path), "--topic", "/people"],
+                    ["plot-bag", str(tmp_path)]):
+        assert main(command) == 1
+        assert "need the 'ros' extra: pip install 'sfmgnet[ros]'" in capsys.readouterr().err
