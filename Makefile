@@ -12,6 +12,7 @@ STAMP := $(VENV)/.installed
 SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
+	bench-ros \
 	train-real loso \
 	loso-modes loso-collisions \
 	export openapi clean
@@ -58,6 +59,11 @@ bench-service: $(STAMP)
 # A planner's cycle over HTTP: plain, 5 modes, the robot's plan, 8 candidate plans.
 bench-planner: $(STAMP)
 	$(BIN)/python benchmarks/bench_planner.py
+
+# ROS 2 bags against `make run`'s service: the eth and zara01 round trips, a 10 Hz bag at real
+# time and as fast as answered (about 12 min on 2 busy cores).
+bench-ros: $(STAMP)
+	$(BIN)/python benchmarks/bench_ros_replay.py
 
 # Needs redis-server on PATH for the Redis rows; run it again with
 # ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.
