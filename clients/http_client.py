@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import time
 from typing import Any
+from urllib.parse import quote
 
 import httpx
 
@@ -38,6 +39,12 @@ def _raise_for_problem(response: httpx.Response) -> None:
     except ValueError:
         problem = {"title": response.reason_phrase, "detail": response.text[:500]}
     raise SFMGNetAPIError(response.status_code, problem)
+
+
+def _session_path(session_id: str) -> str:
+    """The session's URL path, its id percent-encoded: an id with a '/' or a '?' reaches the
+    server as that id (and is refused naming ``session_id``), not as another route."""
+    return f"/v1/sessions/{quote(session_id, safe='')}"
 
 
 def _headers(api_key: str | None) -> dict[str, str]:
@@ -84,15 +91,15 @@ class SFMGNetClient:
         return response
 
     def snapshot(self, session_id: str, snapshot: dict[str, Any]) -> PredictionResponse:
-        response = self._request("POST", f"/v1/sessions/{session_id}/snapshots", snapshot)
+        response = self._request("POST", f"{_session_path(session_id)}/snapshots", snapshot)
         return PredictionResponse.model_validate(response.json())
 
     def session(self, session_id: str) -> SessionState:
         return SessionState.model_validate(self._request(
-            "GET", f"/v1/sessions/{session_id}").json())
+            "GET", _session_path(session_id)).json())
 
     def delete_session(self, session_id: str) -> None:
-        self._request("DELETE", f"/v1/sessions/{session_id}")
+        self._request("DELETE", _session_path(session_id))
 
     def predict(self, body: dict[str, Any]) -> PredictionResponse:
         return PredictionResponse.model_validate(self._request("POST", "/v1/predict",
@@ -146,16 +153,16 @@ class AsyncSFMGNetClient:
         return response
 
     async def snapshot(self, session_id: str, snapshot: dict[str, Any]) -> PredictionResponse:
-        response = await self._request("POST", f"/v1/sessions/{session_id}/snapshots",
+        response = await self._request("POST", f"{_session_path(session_id)}/snapshots",
                                        snapshot)
         return PredictionResponse.model_validate(response.json())
 
     async def session(self, session_id: str) -> SessionState:
-        response = await self._request("GET", f"/v1/sessions/{session_id}")
+        response = await self._request("GET", _session_path(session_id))
         return SessionState.model_validate(response.json())
 
     async def delete_session(self, session_id: str) -> None:
-        await self._request("DELETE", f"/v1/sessions/{session_id}")
+        await self._request("DELETE", _session_path(session_id))
 
     async def predict(self, body: dict[str, Any]) -> PredictionResponse:
         response = await self._request("POST", "/v1/predict", body)

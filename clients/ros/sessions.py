@@ -53,6 +53,9 @@ class HttpSession:
         try:
             return self.client.snapshot(self.session_id, body)
         except SFMGNetAPIError as error:
+            fields = [e.get("field") for e in error.problem.get("errors", [])]
+            if "session_id" in fields:  # the same for every snapshot: no replay
+                raise ServiceError(error.problem.get("detail") or str(error)) from None
             if error.status in REFUSED_STATUSES:  # the detail, as gRPC gives it
                 detail = error.problem.get("detail") or str(error)
                 raise SnapshotRefusedError(f"{error.status}: {detail}") from None
@@ -102,7 +105,8 @@ class GrpcSession:
 def open_session(session_id: str, url: str, grpc_target: str | None = None,
                  api_key: str | None = None) -> Iterator[SessionSender]:
     """The session ``session_id`` over gRPC at ``grpc_target`` if given, else HTTP at
-    ``url``; deleted on the way out."""
+    ``url``; deleted on the way out (a failure to delete it after another failure is not
+    said)."""
     session: HttpSession | GrpcSession
     with contextlib.ExitStack() as clients:
         if grpc_target is not None:
@@ -113,5 +117,8 @@ def open_session(session_id: str, url: str, grpc_target: str | None = None,
                 url, api_key=api_key, timeout_s=TIMEOUT_S)), session_id, url)
         try:
             yield session
-        finally:
-            session.close()
+        except BaseException:
+            with contextlib.suppress(ServiceError):  # the first failure is the one to say
+                session.close()
+            raise
+        session.close()

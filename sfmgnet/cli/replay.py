@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -23,9 +24,20 @@ from sfmgnet.cli.common import (
 )
 
 logger = logging.getLogger("sfmgnet")
+#: A session id is a URL path segment: RFC 3986's unreserved characters (the service may
+#: limit it further, e.g. its length, and names ``session_id`` when it does).
+UNRESERVED = r"[A-Za-z0-9._~-]+"
 #: The flag of each parameter the bag modules name in their errors.
 BAG_FLAGS = {"bag": "--bag", "topic": "--topic", "write_bag": "--write-bag", "out": "OUT",
-             "rate_hz": "--rate", "url": "--url", "grpc": "--grpc"}
+             "rate_hz": "--rate", "url": "--url", "grpc": "--grpc",
+             "session_id": "--session-id"}
+
+
+def default_session_id(bag: Path) -> str:
+    """``replay-<bag name>-<unix time>``, the name cut to :data:`UNRESERVED` characters and to
+    40 of them."""
+    name = re.sub(r"[^A-Za-z0-9._~-]", "-", bag.name.removesuffix(".mcap").removesuffix(".db3"))
+    return f"replay-{name[:40]}-{int(time.time())}"
 
 
 def _ros_extra() -> None:
@@ -48,6 +60,9 @@ def _recording(args: argparse.Namespace) -> Any:
 def cmd_replay(args: argparse.Namespace) -> None:
     """Stream a real scene or a ROS 2 bag into a service session."""
     logging.getLogger("httpx").setLevel(logging.WARNING)  # not one line per snapshot
+    if args.session_id is not None and not re.fullmatch(UNRESERVED, args.session_id):
+        raise CommandError(f"--session-id: {args.session_id!r} is a URL path segment: letters, "
+                           "digits and . _ ~ - only")
     if args.bag is not None:
         _replay_bag(args)
         return
@@ -104,7 +119,7 @@ def _replay_bag(args: argparse.Namespace) -> None:
         raise CommandError("--scene, --recording, --frames, --out: not with --bag")
     if args.topic is None:
         raise CommandError("--topic: required with --bag (the topic of tracked people)")
-    session_id = args.session_id or f"replay-{args.bag.name}-{int(time.time())}"
+    session_id = args.session_id or default_session_id(args.bag)
     try:
         result = run_bag_replay(args.bag, args.topic, session_id, url=args.url,
                                 grpc_target=args.grpc, api_key=args.api_key,

@@ -5,8 +5,10 @@ snapshots, read back by the mcap reader; and every unusable input a one-line err
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from clients.http_client import SFMGNetClient
 from clients.replay import recording_frames
 from clients.ros.markers import NS_GOAL, NS_LABEL, NS_MODES, NS_PATH
 from sfmgnet.cli import main
+from sfmgnet.cli.replay import default_session_id
 from sfmgnet.contract import MAX_MODES
 from sfmgnet.data import load_scene
 from tests.clients.ros.bags import decoded, people, write_bag
@@ -113,13 +116,22 @@ def test_every_unusable_bag_is_one_line_naming_the_flag(tmp_path, capsys,
          "--write-bag: .*taken exists already"),
         (["--bag", str(bag), "--topic", "/people", "--url", "http://127.0.0.1:9"],
          "--url: http://127.0.0.1:9: .*"),
+        (["--bag", str(bag), "--topic", "/people", "--session-id", "robot/1"],
+         "--session-id: 'robot/1' is a URL path segment"),
+        (["--bag", str(bag), "--topic", "/people", "--session-id", "r" * 70],  # the service's
+         "--session-id: String should match pattern"),
     ]
     for flags, message in cases:
         assert main(["replay", *flags, "--url", bag_server.url] if "--url" not in flags
                     else ["replay", *flags]) == 1
         error = capsys.readouterr().err
         assert error.count("\n") == 1, error
-        assert __import__("re").search("sfmgnet replay: error: " + message, error), error
+        assert re.search("sfmgnet replay: error: " + message, error), error
+
+
+def test_the_default_session_id_is_a_valid_one_whatever_the_bag_is_called():
+    session_id = default_session_id(Path("/data/run #3 (lab)?" + "x" * 80 + ".mcap"))
+    assert re.fullmatch(r"replay-[A-Za-z0-9._~-]{40}-[0-9]+", session_id), session_id
 
 
 def test_a_bad_bag_is_no_traceback_in_a_real_process(tmp_path):

@@ -7,13 +7,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from rosbags.rosbag2 import StoragePlugin
 
 from clients.ros.bag_in import InputBag
 from clients.ros.markers import DELETE, NS_PATH
 from clients.ros.replay import replay_bag, run_bag_replay
 from clients.ros.sessions import open_session
-from clients.ros.types import PEOPLE, typestore
-from tests.clients.ros.bags import decoded, people, walkers, write_bag
+from clients.ros.types import PEOPLE, POSE_ARRAY, TRACKED_PERSONS, typestore
+from tests.clients.ros.bags import (
+    decoded,
+    people,
+    pose_array,
+    tracked_persons,
+    walkers,
+    write_bag,
+)
 
 
 def replayed(path, server, session_id, grpc=False, speed=0.0, modes=1, write_bag=None):
@@ -132,3 +140,30 @@ def test_real_time_follows_the_bag_clock(tmp_path, bag_server):
     np.testing.assert_allclose(np.diff(result.due_s), 0.1, atol=1e-9)
     assert result.seconds >= 0.7  # 8 messages 0.1 s apart: never sooner
     assert len(result.answered) == 8 and len(result.slack_s()) == 7
+
+
+@pytest.mark.parametrize(("typename", "storage"), [
+    (PEOPLE, StoragePlugin.SQLITE3), (TRACKED_PERSONS, StoragePlugin.MCAP),
+    (POSE_ARRAY, StoragePlugin.MCAP)])
+def test_each_input_type_and_storage_end_to_end(tmp_path, bag_server, typename, storage):
+    steps = walkers(2, 6)
+    make = {PEOPLE: lambda k, persons: people(0.4 * k, persons, frame_id="odom"),
+            TRACKED_PERSONS: lambda k, persons: tracked_persons(
+                0.4 * k, [(int(name[1:]), x, y, False) for name, x, y in persons]),
+            POSE_ARRAY: lambda k, persons: pose_array(
+                0.4 * k, [(x, y) for _, x, y in persons], frame_id="odom")}[typename]
+    messages = [(0.4 * k, make(k, persons)) for k, persons in enumerate(steps)]
+    path = write_bag(tmp_path / "in", {"/tracked": (typename, messages),
+                                        "/tf_like": (POSE_ARRAY, [(0.1, pose_array(0.1, []))])},
+                     storage)
+    answers = []
+    result = run_bag_replay(path, "/tracked", f"types-{typename.rpartition('/')[2]}",
+                            url=bag_server.url, speed=0,
+                            write_bag=tmp_path / "out",
+                            on_answer=lambda seen, answer: answers.append(answer))
+    assert len(answers) == 6 and answers[-1].frame_id == "odom"
+    assert [a.status for a in answers[-1].agents] == ["predicted", "predicted"]
+    assert result.written == {"/tracked": 6, "/tf_like": 1, "/sfmgnet/markers": 6,
+                              "/sfmgnet/paths": result.predicted_people}
+    copied = {topic: schema for schema, topic, _, _ in decoded(tmp_path / "out")}
+    assert copied["/tracked"] == typename and copied["/tf_like"] == POSE_ARRAY
