@@ -26,7 +26,7 @@ from sfmgnet.cli.common import (
 logger = logging.getLogger("sfmgnet")
 #: A session id is a URL path segment: RFC 3986's unreserved characters (the service may
 #: limit it further, e.g. its length, and names ``session_id`` when it does).
-UNRESERVED = r"[A-Za-z0-9._~-]+"
+UNRESERVED = "A-Za-z0-9._~-"
 #: The flag of each parameter the bag modules name in their errors.
 BAG_FLAGS = {"bag": "--bag", "topic": "--topic", "write_bag": "--write-bag", "out": "OUT",
              "rate_hz": "--rate", "url": "--url", "grpc": "--grpc",
@@ -36,7 +36,7 @@ BAG_FLAGS = {"bag": "--bag", "topic": "--topic", "write_bag": "--write-bag", "ou
 def default_session_id(bag: Path) -> str:
     """``replay-<bag name>-<unix time>``, the name cut to :data:`UNRESERVED` characters and to
     40 of them."""
-    name = re.sub(r"[^A-Za-z0-9._~-]", "-", bag.name.removesuffix(".mcap").removesuffix(".db3"))
+    name = re.sub(f"[^{UNRESERVED}]", "-", bag.name.removesuffix(".mcap").removesuffix(".db3"))
     return f"replay-{name[:40]}-{int(time.time())}"
 
 
@@ -60,14 +60,15 @@ def _recording(args: argparse.Namespace) -> Any:
 def cmd_replay(args: argparse.Namespace) -> None:
     """Stream a real scene or a ROS 2 bag into a service session."""
     logging.getLogger("httpx").setLevel(logging.WARNING)  # not one line per snapshot
-    if args.session_id is not None and not re.fullmatch(UNRESERVED, args.session_id):
+    if args.session_id is not None and not re.fullmatch(f"[{UNRESERVED}]+", args.session_id):
         raise CommandError(f"--session-id: {args.session_id!r} is a URL path segment: letters, "
                            "digits and . _ ~ - only")
     if args.bag is not None:
         _replay_bag(args)
         return
     bag_only = [flag for flag, given in (("--topic", args.topic), ("--write-bag", args.write_bag),
-                                         ("--grpc", args.grpc)) if given]
+                                         ("--grpc", args.grpc), ("--modes", args.modes != 1))
+                if given]
     if bag_only:
         raise CommandError(f"{', '.join(bag_only)}: only with --bag")
     _replay_scene(args)
