@@ -1,6 +1,6 @@
 """Canonical scenes for the interpretability check: each of SFMGNet's forces beside the
-analytic SFMG force on the same state (lone walker, walker by a wall, head-on pair, group
-with a member behind)."""
+analytic SFMG force on the same state (lone walker, walkers along and towards a wall, head-on
+pair, group with a member behind)."""
 
 from __future__ import annotations
 
@@ -48,6 +48,8 @@ CANONICAL_SCENES = (
     CanonicalScene("lone walker", [[0.0, 0.0]], [[1.2, 0.0]], [[10.0, 0.0]], [-1], []),
     CanonicalScene("walker 0.5 m below a wall", [[0.0, 0.0]], [[1.2, 0.0]], [[10.0, 0.0]],
                    [-1], [[[-10.0, 0.5], [10.0, 0.5]]]),
+    CanonicalScene("walker heading at 45° for a wall 0.5 m away", [[0.0, 0.0]],
+                   [[0.85, 0.85]], [[7.0, 7.0]], [-1], [[[-10.0, 0.5], [10.0, 0.5]]]),
     CanonicalScene("head-on pair 1 m apart", [[-0.5, 0.05], [0.5, -0.05]],
                    [[1.2, 0.0], [-1.2, 0.0]], [[10.0, 0.0], [-10.0, 0.0]], [-1, -1], []),
     CanonicalScene("group of two, leader 0.8 m ahead", [[0.8, 0.0], [0.0, 0.0]],

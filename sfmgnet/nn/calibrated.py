@@ -13,13 +13,20 @@ named forces but is structured so that real data calibrates it from a kinematic 
   rollout is constant velocity from that estimate;
 - goal (Eq. 2): f⁰ = (v⁰ e_α − v) / τ with v the rollout's own velocity, v⁰ the estimated
   desired speed and τ learned (initially 5 s, so the force starts weak);
-- obstacle, pedestrian and group: the synthetic-trained net2, net3 and net4 (Eqs. 12–14), each
-  scaled by a learned strength g ≥ 0 that starts at 0.1, so each force starts near zero and
-  earns its place on the training scenes. net2 is the paper's form, a layer on the vector η_αB,
-  so what it learned in the axis-aligned synthetic corridors depends on the world's axes; here
-  it is read as Eq. 3 reads: its radial profile U(d) = net2(d, η = e_y) · e_y, times η_αB, so the
-  force points away from the obstacle in any frame (the scene's rotation or mirror image gets
-  the rotated or mirrored forecast);
+- obstacle: the synthetic-trained net2 (Eq. 12) times a learned strength g ≥ 0 (initially
+  0.1), read as Eq. 3 reads: its radial profile U(d) = net2(d, η = e_y) · e_y, times η_αB, so
+  the force points away from the obstacle in any frame (the scene's rotation or mirror image
+  gets the rotated or mirrored forecast); it acts only on a walker heading towards the
+  obstacle, scaled by the cosine of the approach max(−v̂·η_αB, 0): people walk along walls at
+  the distance they chose, and a force that pushes them away from it is an error;
+- pedestrian (net3): :class:`~sfmgnet.nn.interactions.AnticipatoryPedestrianModule`, a
+  repulsion along each pair's separation at their closest approach, fading with its distance
+  and with the time until it, for pairs that close in;
+- group (net4): :class:`~sfmgnet.nn.interactions.GroupFormationModule`, members keeping the
+  formation they walk in now;
+- the obstacle and pedestrian forces act on a walker in proportion to
+  v⁰² / (v⁰² + v_g²), v_g learned: people who stand still chose where they stand, next to a
+  wall or to others, and are not pushed (a standing walker's v⁰ is near 0);
 - recombination: the total acceleration is the sum of the four forces (Eq. 10 itself), so the
   four reported forces add up to the total exactly: each one is its contribution.
 
@@ -27,31 +34,54 @@ The speed clamp is learned too: (1 + softplus(c)) × max(|v̂|, v⁰), initially
 
 A force that does not earn its place (its removal lowers the training scenes' validation loss,
 see ``sfmgnet.train.calibrate.choose_forces``) is switched off in the weights themselves
-(``force_enabled``), so it is exactly zero in every prediction of the shipped model.
+(``force_enabled``), so it is exactly zero in every prediction of the shipped model; a loaded
+model (:meth:`CalibratedSFMGNet.prune_switched_off`) does not compute it at all, so it is not
+in the exported graph either.
 """
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Final, NamedTuple
 
 import torch
 from torch import Tensor, nn
 
 from sfmgnet.config import SFMGParams
 from sfmgnet.nn.features import AgentFeatures
+from sfmgnet.nn.interactions import AnticipatoryPedestrianModule, GroupFormationModule
 from sfmgnet.nn.kinematics import TRACK_WINDOW_STEPS, NoiseAdaptiveKinematics
 from sfmgnet.nn.modules import MODULES, SFMGNet, softplus, softplus_inverse
+from sfmgnet.physics.geometry import unit_and_norm
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import RolloutStart
 
 #: The architecture name weights files and cards carry.
 ARCHITECTURE: Final = "calibrated"
-#: Initial strengths of the obstacle, pedestrian and group forces (dimensionless).
+#: Initial strength of the obstacle force (dimensionless, times net2's profile).
 INITIAL_STRENGTH: Final = 0.1
 #: Initial goal relaxation rate 1/τ [1/s] (τ = 5 s: a weak pull towards v⁰ e_α).
 INITIAL_GOAL_RATE_PER_S: Final = 0.2
 #: Initial margin of the speed clamp over the estimated speed (the simulator's 1.3×).
 INITIAL_CLAMP_MARGIN: Final = 0.3
+#: Initial speed v_g [m/s] at which the obstacle and pedestrian forces act at half strength:
+#: a walker at 1.3 m/s feels 95% of them, one standing (v⁰ < 0.1 m/s) under 10%.
+INITIAL_STANDING_SPEED_MPS: Final = 0.3
+#: Floor under a speed when taking a heading [m/s].
+_MIN_SPEED_MPS: Final = 1e-6
+
+
+class CalibratedContext(NamedTuple):
+    """What the rollout of the calibrated model carries from its start (computed once).
+
+    Attributes:
+        desired_speed: (S, A) v⁰ [m/s].
+        position: (S, A, 2) where each agent is now, the estimate p̂ [m].
+        velocity: (S, A, 2) its estimated velocity now v̂ [m/s] (the formation's reference).
+    """
+
+    desired_speed: Tensor
+    position: Tensor
+    velocity: Tensor
 
 
 class CalibratedSFMGNet(nn.Module):
@@ -65,30 +95,45 @@ class CalibratedSFMGNet(nn.Module):
     architecture: Final = ARCHITECTURE
     #: Window positions at 0.1 s the model reads (2.8 s: the whole observed track).
     window_steps: Final = TRACK_WINDOW_STEPS
+    #: θ and the centroid features are not read (net4 here is the formation).
+    reads_group_geometry: Final = False
 
     def __init__(self, synthetic: SFMGNet | None = None) -> None:
         super().__init__()
         synthetic = synthetic if synthetic is not None else SFMGNet()
         self.kinematics = NoiseAdaptiveKinematics()
         self.obstacle = synthetic.obstacle
-        self.pedestrian = synthetic.pedestrian
-        self.group = synthetic.group
+        self.pedestrian = AnticipatoryPedestrianModule()
+        self.group = GroupFormationModule()
         # 1-element, not 0-dim: the ONNX exporter computes 0-dim arithmetic in float32.
         self.goal_rate = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_GOAL_RATE_PER_S)))
-        self.strength = nn.Parameter(torch.full((3,), softplus_inverse(INITIAL_STRENGTH)))
+        self.strength = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_STRENGTH)))
         self.clamp_margin = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_CLAMP_MARGIN)))
+        self.standing_speed = nn.Parameter(torch.full(
+            (1,), softplus_inverse(INITIAL_STANDING_SPEED_MPS)))
         #: 1/0 per force (goal, obstacle, pedestrian, group): what validation kept.
         self.register_buffer("force_enabled", torch.ones(len(MODULES)))
+        #: Forces not computed at all (a Python set, fixed when a graph is traced): those
+        #: ``force_enabled`` had off when :meth:`prune_switched_off` last read it.
+        self.pruned: frozenset[str] = frozenset()
+
+    def prune_switched_off(self) -> CalibratedSFMGNet:
+        """Stop computing the forces ``force_enabled`` switches off (they stay exactly zero):
+        what ``load_network`` does, so they are not in an exported graph. Returns self."""
+        self.pruned = frozenset(name for name, on in zip(MODULES, self.force_enabled.tolist(),
+                                                         strict=True) if on == 0.0)
+        return self
 
     def constants(self) -> dict[str, float]:
         """The learned physical constants, in their units."""
-        strength = softplus(self.strength.detach())
         return {
             "tau_s": float(1.0 / softplus(self.goal_rate.detach())),
             **{f"{name}_enabled": float(on) for name, on in zip(MODULES, self.force_enabled,
                                                                 strict=True)},
-            **{f"{name}_strength": float(s) for name, s in zip(MODULES[1:], strength,
-                                                               strict=True)},
+            "obstacle_strength": float(softplus(self.strength.detach())),
+            **self.pedestrian.constants(),
+            **self.group.constants(),
+            "standing_speed_mps": float(softplus(self.standing_speed.detach())),
             "max_speed_factor": float(1.0 + softplus(self.clamp_margin.detach())),
             **self.kinematics.constants(),
         }
@@ -104,26 +149,53 @@ class CalibratedSFMGNet(nn.Module):
 
     def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
         """The estimated state of every agent from its window (S, A, 29, 2) [m]; the context
-        is each agent's desired speed v⁰ (S, A) [m/s]."""
+        (:class:`CalibratedContext`) carries v⁰ and the estimate itself."""
         estimate = self.kinematics(window)
         speed = torch.linalg.vector_norm(estimate.velocity, dim=-1)
         max_speed = (1.0 + softplus(self.clamp_margin)) * torch.maximum(
             speed, estimate.desired_speed)
         return RolloutStart(State(estimate.position, estimate.velocity), max_speed,
-                            estimate.desired_speed)
+                            CalibratedContext(estimate.desired_speed, estimate.position,
+                                              estimate.velocity))
+
+    def obstacle_force(self, f: AgentFeatures, state: State) -> Tensor:
+        """(S, A, 2) g U(d) η_αB max(−v̂·η_αB, 0) [m/s²]: net2's repulsion on a walker heading
+        towards the obstacle, by the cosine of its approach."""
+        heading, _ = unit_and_norm(state.vel, _MIN_SPEED_MPS)
+        approach = torch.relu(-(heading * f.obstacle_direction).sum(-1, keepdim=True))
+        return softplus(self.strength) * approach * self.radial_obstacle(f)
+
+    def pedestrian_force(self, f: AgentFeatures, state: State) -> Tensor:
+        """(S, A, 2) net3 over each agent's neighbour slots, from the rollout's own positions
+        and velocities [m/s²]."""
+        n_scenes, n_agents, n_slots = f.neighbour_index.shape
+        # v_β of each slot: the velocities gathered along the agent axis
+        neighbour_velocity = torch.gather(
+            state.vel, 1, f.neighbour_index.reshape(n_scenes, n_agents * n_slots, 1).expand(
+                -1, -1, 2)).reshape(n_scenes, n_agents, n_slots, 2)
+        offset = f.neighbour_direction * f.neighbour_distance.unsqueeze(-1)  # x_α − x_β
+        return self.pedestrian(offset, state.vel.unsqueeze(2) - neighbour_velocity,
+                               f.neighbour_valid, state.vel)
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
-                       desired_speed: Tensor | None) -> Tensor:
+                       context: CalibratedContext | None) -> Tensor:
         """(S, A, 5, 2) forces on every agent in ``state``, with features ``f`` [m/s²]."""
-        if desired_speed is None:
-            raise ValueError("desired_speed: the calibrated model needs its rollout context")
+        if not isinstance(context, CalibratedContext):
+            raise ValueError("context: the calibrated model needs its rollout context")
         # f⁰ = (v⁰ e_α − v) / τ  (Eq. 2)
-        goal = softplus(self.goal_rate) * (desired_speed.unsqueeze(-1) * f.goal_direction
-                                           - state.vel)
-        strength = softplus(self.strength)
-        stacked = torch.stack([goal, strength[0] * self.radial_obstacle(f),
-                               strength[1] * self.pedestrian(f), strength[2] * self.group(f)],
-                              dim=2)
+        goal = softplus(self.goal_rate) * (context.desired_speed.unsqueeze(-1)
+                                           * f.goal_direction - state.vel)
+        zero = torch.zeros_like(goal)
+        # v⁰² / (v⁰² + v_g²): who stands still is not pushed
+        v0_sq = context.desired_speed.unsqueeze(-1) ** 2
+        walking = v0_sq / (v0_sq + softplus(self.standing_speed) ** 2)
+        obstacle = zero if "obstacle" in self.pruned else walking * self.obstacle_force(f, state)
+        pedestrian = (zero if "pedestrian" in self.pruned
+                      else walking * self.pedestrian_force(f, state))
+        group = zero if "group" in self.pruned else self.group(
+            f.others_weights, state.pos - context.position, state.vel - context.velocity,
+            f.in_group)
+        stacked = torch.stack([goal, obstacle, pedestrian, group], dim=2)
         enabled = module_mask.to(stacked.dtype) * self.force_enabled.to(stacked.dtype)
         stacked = stacked * enabled[:, None]
         stacked = torch.where(f.agent_mask[..., None, None], stacked, 0.0)

@@ -57,6 +57,8 @@ class AgentFeatures(NamedTuple):
         centroid_direction: (S, A, 2) n(A, C), unit vector to the group centroid.
         centroid_gap: (S, A) |C − x| − (N − 1)/2 [m]: positive where Eq. 9's attraction acts.
         in_group: (S, A) bool.
+        others_weights: (S, A, A) row α: 1/(|G| − 1) on α's other group members (zeros if
+            none), the weights of their centroid.
         agent_mask: (S, A) bool.
     """
 
@@ -75,6 +77,7 @@ class AgentFeatures(NamedTuple):
     centroid_direction: Tensor
     centroid_gap: Tensor
     in_group: Tensor
+    others_weights: Tensor
     agent_mask: Tensor
 
 
@@ -104,12 +107,16 @@ def scene_statics(agent_mask: Tensor, group_id: Tensor, obstacles: Obstacles,
 
 
 def scene_features(window: Tensor, goal: Tensor, statics: SceneStatics,
-                   fov_half_angle_rad: float, dt_s: float = SIM_STEP_S) -> AgentFeatures:
+                   fov_half_angle_rad: float, dt_s: float = SIM_STEP_S,
+                   group_geometry: bool = True) -> AgentFeatures:
     """Features of every agent from its position window, in scenes described by ``statics``.
 
     Args:
         window: (S, A, n, 2) positions at ``dt_s`` steps, the last one "now" [m].
         goal: (S, A, 2) goal points [m]; fov_half_angle_rad: field of view for θ [rad].
+        group_geometry: compute θ and the centroid features (net4 of the paper's model);
+            False leaves them zero (a network that does not read them: nothing of them is
+            then in its exported graph).
     """
     agent_mask = statics.agent_mask
     pos = window[:, :, -1]
@@ -120,11 +127,16 @@ def scene_features(window: Tensor, goal: Tensor, statics: SceneStatics,
 
     nearest = nearest_prepared_obstacle(pos, statics.obstacles, _EPS_M)
     neighbours = neighbour_slots(pos, statics.pairs_valid, statics.slot_padding, _EPS_M)
-    groups = group_centroids(pos, statics.groups)
-    towards_others, _ = unit_and_norm(groups.others_centroid - pos, _EPS_M)
-    theta = rotation_into_view(heading, towards_others, fov_half_angle_rad)
-    towards_centroid, centroid_distance = unit_and_norm(groups.centroid - pos, _EPS_M)
-    in_group = groups.in_group
+    in_group = statics.groups.in_group
+    if group_geometry:  # a Python flag of the network, fixed when the graph is traced
+        groups = group_centroids(pos, statics.groups)
+        towards_others, _ = unit_and_norm(groups.others_centroid - pos, _EPS_M)
+        theta = rotation_into_view(heading, towards_others, fov_half_angle_rad)
+        towards_centroid, centroid_distance = unit_and_norm(groups.centroid - pos, _EPS_M)
+        centroid_gap = centroid_distance - (groups.size - 1.0) / 2.0
+    else:
+        theta = centroid_gap = torch.zeros_like(agent_mask, dtype=pos.dtype)
+        towards_centroid = torch.zeros_like(pos)
     return AgentFeatures(
         delta_p=delta_p,
         speeds=speeds,
@@ -139,8 +151,9 @@ def scene_features(window: Tensor, goal: Tensor, statics: SceneStatics,
         neighbour_index=neighbours.index,
         group_theta=torch.where(in_group, theta, 0.0),
         centroid_direction=torch.where(in_group.unsqueeze(-1), towards_centroid, 0.0),
-        centroid_gap=torch.where(in_group, centroid_distance - (groups.size - 1.0) / 2.0, 0.0),
+        centroid_gap=torch.where(in_group, centroid_gap, 0.0),
         in_group=in_group,
+        others_weights=statics.groups.others_weights,
         agent_mask=agent_mask,
     )
 

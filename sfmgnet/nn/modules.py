@@ -253,6 +253,8 @@ class SFMGNet(nn.Module):
     architecture: Final = "synthetic"
     #: Window positions at 0.1 s the model reads (0.9 s).
     window_steps: Final = WINDOW_STEPS
+    #: net4 reads θ and the group centroid.
+    reads_group_geometry: Final = True
 
     def __init__(self) -> None:
         super().__init__()
@@ -280,7 +282,7 @@ class SFMGNet(nn.Module):
                             params.max_speed_factor * mean_speed, None)
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
-                       context: Tensor | None) -> Tensor:
+                       context: object) -> Tensor:
         """``forward``: the paper's network reads only its features."""
         return self(f, module_mask)
 

@@ -9,7 +9,7 @@ a quarter of the work, at a measured cost in accuracy (docs/benchmarks.md)."""
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import torch
 from torch import Tensor
@@ -34,13 +34,15 @@ class RolloutNetwork(Protocol):
     architecture: str
     #: Window positions at 0.1 s it reads.
     window_steps: int
+    #: Whether it reads θ and the group-centroid features (else they are not computed).
+    reads_group_geometry: bool
 
     def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
         """Start state, speed clamp and context of every agent, from its window."""
         ...
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
-                       context: Tensor | None) -> Tensor:
+                       context: Any) -> Tensor:
         """(S, A, 5, 2): goal, obstacle, pedestrian, group and total [m/s²]."""
         ...
 
@@ -54,7 +56,7 @@ class WindowedNetworkAcceleration:
     def __init__(self, net: RolloutNetwork, window: Tensor, agent_mask: Tensor, goal: Tensor,
                  group_id: Tensor, obstacles: Obstacles, module_mask: Tensor,
                  params: SFMGParams, dt_s: float, evaluate_every: int = 1,
-                 context: Tensor | None = None) -> None:
+                 context: Any = None) -> None:
         self.net, self.window, self.goal, self.module_mask = net, window, goal, module_mask
         self.context = context
         self.statics = scene_statics(agent_mask, group_id, obstacles, window.dtype)
@@ -73,7 +75,8 @@ class WindowedNetworkAcceleration:
                                         dim=2)
                 self._unseen = []
             features = scene_features(self.window, self.goal, self.statics,
-                                      self.params.fov_half_angle_rad, self.dt_s)
+                                      self.params.fov_half_angle_rad, self.dt_s,
+                                      self.net.reads_group_geometry)
             self._held = self.net.rollout_forces(features, self.module_mask, state,
                                                  self.context)
         self._calls += 1
@@ -128,6 +131,9 @@ def network_rollout(
         now = window[:, :, -1]
         start = start._replace(state=State(torch.where(plan_mask[..., None], now,
                                                        start.state.pos), start.state.vel))
+    # The features "now" are read where the rollout starts (the calibrated model's estimate
+    # p̂ corrects the last annotation by a few centimetres; the paper's model starts on it).
+    window = torch.cat([window[:, :, :-1], start.state.pos.unsqueeze(2)], dim=2)
     model = WindowedNetworkAcceleration(net, window, agent_mask, goal, group_id, obstacles,
                                         module_mask, params, dt_s, evaluate_every,
                                         start.context)

@@ -45,6 +45,8 @@ def load_network(path: Path, dtype: torch.dtype = torch.float64) -> RolloutNetwo
         net.load_state_dict(loaded["state_dict"] if calibrated else loaded)
     except (RuntimeError, KeyError, TypeError) as error:
         raise ValueError(f"model: {path} does not hold SFMGNet weights: {error}") from error
+    if isinstance(net, CalibratedSFMGNet):
+        net.prune_switched_off()
     return net.to(dtype).eval()
 
 

@@ -7,7 +7,7 @@ loop with the learned modules, so both integrate, clamp and sample identically.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
@@ -31,7 +31,7 @@ class RolloutStart(NamedTuple):
 
     state: State
     max_speed: Tensor
-    context: Tensor | None
+    context: Any
 
 
 class Rollout(NamedTuple):

@@ -1,6 +1,7 @@
 """The interpretability check on both shipped models, the real-data default and the paper's
 synthetic-trained one: on canonical scenes each force points the physically right way (beside
-the analytic SFMG force on the same state), and the forces of absent things are exactly zero.
+the analytic SFMG force on the same state, or, for the real-data model's anticipating forces,
+beside the closest approach they read), and the forces of absent things are exactly zero.
 The synthetic model's strengths are the simulator's, so they are checked against it too; the
 real-data model's are calibrated on real walkers, so only their directions are."""
 
@@ -15,6 +16,7 @@ import torch
 from sfmgnet.evaluate.canonical import CANONICAL_SCENES, canonical_forces, cosine
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.nn.weights import load_network
+from sfmgnet.physics.closest_approach import closest_approach
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.tracks import grid_windows
 
@@ -55,24 +57,42 @@ def test_lone_walker_feels_only_its_goal(net):
 
 
 def test_wall_pushes_away_with_about_the_analytic_strength(net):
-    network, analytic = canonical_forces(net, SCENES["walker 0.5 m below a wall"])
-    assert cosine(network[0, OBSTACLE], analytic[0, OBSTACLE]) > 0.99
-    ratio = torch.linalg.vector_norm(network[0, OBSTACLE]) / torch.linalg.vector_norm(
-        analytic[0, OBSTACLE])
+    """The synthetic model pushes a walker away from a wall it walks along, as the simulator
+    does; the real-data model only one who heads for the wall (people walk along walls at
+    the distance they chose)."""
+    along, analytic = canonical_forces(net, SCENES["walker 0.5 m below a wall"])
+    towards, analytic_towards = canonical_forces(
+        net, SCENES["walker heading at 45° for a wall 0.5 m away"])
     if simulator_strength(net):
+        assert cosine(along[0, OBSTACLE], analytic[0, OBSTACLE]) > 0.99
+        ratio = torch.linalg.vector_norm(along[0, OBSTACLE]) / torch.linalg.vector_norm(
+            analytic[0, OBSTACLE])
         assert 0.75 < ratio < 1.25, ratio
-    assert torch.all(network[0, [PEDESTRIAN, GROUP]] == 0)
-    assert network[0, TOTAL, 1] < 0  # the total moves it away from the wall
+        assert along[0, TOTAL, 1] < 0  # the total moves it away from the wall
+    else:
+        assert torch.all(along[0, OBSTACLE] == 0)
+    assert cosine(towards[0, OBSTACLE], analytic_towards[0, OBSTACLE]) > 0.99
+    for network in (along, towards):
+        assert torch.all(network[0, [PEDESTRIAN, GROUP]] == 0)
 
 
 def test_head_on_pair_repel_each_other_symmetrically(net):
-    network, analytic = canonical_forces(net, SCENES["head-on pair 1 m apart"])
-    for agent in (0, 1):
-        assert cosine(network[agent, PEDESTRIAN], analytic[agent, PEDESTRIAN]) > 0.95
-        ratio = torch.linalg.vector_norm(network[agent, PEDESTRIAN]) / torch.linalg.vector_norm(
-            analytic[agent, PEDESTRIAN])
+    """The synthetic model repels along the line between the two (Eq. 4); the real-data
+    model along the separation they would have at their closest approach, sideways."""
+    scene = SCENES["head-on pair 1 m apart"]
+    network, analytic = canonical_forces(net, scene)
+    start, velocity = torch.tensor(scene.start), torch.tensor(scene.velocity)
+    for agent, other in ((0, 1), (1, 0)):
         if simulator_strength(net):
+            expected = analytic[agent, PEDESTRIAN]
+            ratio = torch.linalg.vector_norm(network[agent, PEDESTRIAN]) / (
+                torch.linalg.vector_norm(expected))
             assert 0.5 < ratio < 2.0, ratio
+        else:
+            expected = closest_approach(start[agent] - start[other],
+                                        velocity[agent] - velocity[other], 4.8).direction
+            assert torch.linalg.vector_norm(network[agent, PEDESTRIAN]) > 1e-3
+        assert cosine(network[agent, PEDESTRIAN], expected.to(network.dtype)) > 0.95
     torch.testing.assert_close(network[0, PEDESTRIAN], -network[1, PEDESTRIAN], atol=1e-3,
                                rtol=0)
     assert torch.all(network[:, [OBSTACLE, GROUP]] == 0)
@@ -85,8 +105,11 @@ def switched_off(net, force: int) -> bool:
 
 
 def test_group_leader_is_held_back_and_the_follower_is_not(net):
+    """The synthetic model's gaze force holds back a leader whose follower is out of view;
+    the real-data model's group keeps the formation it walks in, so a group walking on as it
+    walks now feels nothing (its formation force at work: tests/nn/test_interactions.py)."""
     network, analytic = canonical_forces(net, SCENES["group of two, leader 0.8 m ahead"])
-    if switched_off(net, GROUP):  # it did not earn its place: exactly zero, for everyone
+    if switched_off(net, GROUP) or not simulator_strength(net):
         assert torch.all(network[:, GROUP] == 0)
         return
     leader, follower = network[0, GROUP], network[1, GROUP]

@@ -1,6 +1,7 @@
 """Conditioning on a robot's plan (sfmgnet.nn.rollout with plan / plan_mask), on the shipped
 real-data model: the planned agent moves exactly along its plan, a plan through a walker's
-path pushes the walker away, a plan far away changes nothing."""
+path makes the walker give way (along the separation their closest approach would have), a
+walker coming head-on passes a robot with room, a plan far away changes nothing."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, SIM_STEP_S
 from sfmgnet.engine import ALL_MODULES_ON
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.nn.weights import load_network
+from sfmgnet.physics.closest_approach import closest_approach
 from sfmgnet.physics.forces import Obstacles
 
 
@@ -63,11 +65,11 @@ def test_the_planned_agent_moves_exactly_along_its_plan(net):
     np.testing.assert_allclose(positions[1], plan, atol=1e-12)
 
 
-def test_a_plan_through_the_walkers_path_pushes_the_walker_away(net):
-    """The robot crosses 4 m ahead of the walker as the walker gets there. The real-data
-    model's pedestrian force is weak and short-ranged (its strength is fitted to real
-    crowds, which mostly pass each other): it acts within about a metre, and there it points
-    away from the robot."""
+def test_a_plan_through_the_walkers_path_makes_the_walker_give_way(net):
+    """The robot crosses 4 m ahead of the walker as the walker gets there. The walker's
+    pedestrian force points along the separation the two would have at their closest approach
+    (from where each is and goes at the start of the step), and the walker passes the robot
+    wider than it would without reacting to it."""
     n = net.window_steps
     walker = walker_window((0, 0), (1.3, 0), n)
     robot_start, robot_velocity = (4.0, 3.0), (0.0, -1.0)
@@ -76,16 +78,45 @@ def test_a_plan_through_the_walkers_path_pushes_the_walker_away(net):
     positions, forces = predict(net, [walker, walker_window(robot_start, robot_velocity, n)],
                                 {1: crossing})
     assert np.abs(positions[0] - alone[0]).max() > 0.03  # the walker's path bends
-    # The force at the start of each step, against the direction robot → walker then.
     walker_then = np.vstack([walker[-1], positions[0, :-1]])
+    walker_velocity = np.diff(np.vstack([walker[-1], positions[0]]), axis=0) / ANNOTATION_STEP_S
     robot_then = np.vstack([robot_start, crossing[:-1]])
-    away = walker_then - robot_then
+    approach = closest_approach(torch.as_tensor(walker_then - robot_then),
+                                torch.as_tensor(walker_velocity - np.asarray(robot_velocity)),
+                                4.8)
     pedestrian = forces[0, :, 2]
     acting = np.linalg.norm(pedestrian, axis=1) > 1e-3
     assert acting.sum() >= 2 and np.linalg.norm(pedestrian, axis=1).max() > 0.05
-    cosine = (pedestrian * away).sum(1) / np.linalg.norm(pedestrian, axis=1) / np.linalg.norm(
-        away, axis=1)
+    cosine = (pedestrian * approach.direction.numpy()).sum(1) / np.linalg.norm(pedestrian,
+                                                                              axis=1)
     assert (cosine[acting] > 0.9).all(), cosine[acting]
+    gap = np.linalg.norm(positions[0] - crossing, axis=1).min()
+    assert gap > np.linalg.norm(alone[0] - crossing, axis=1).min()
+
+
+def passing_distance(walker: np.ndarray, robot: np.ndarray, parts: int = 8) -> float:
+    """Smallest distance between two paths (12, 2), straight between their points [m]."""
+    f = np.linspace(0.0, 1.0, parts + 1)[:, None, None]
+    a = walker[:-1][None] + f * np.diff(walker, axis=0)[None]
+    b = robot[:-1][None] + f * np.diff(robot, axis=0)[None]
+    return float(np.linalg.norm(a - b, axis=-1).min())
+
+
+def test_a_walker_coming_head_on_passes_the_robot_with_room(net):
+    """A person walks at 1.2 m/s straight at a robot that comes the other way at 1 m/s, 0.3 m
+    off the person's line: without reacting they would pass at 0.3 m; with the robot's plan
+    the person passes it at 0.5 m or more (steps aside or slows)."""
+    n = net.window_steps
+    walker = walker_window((0, 0), (1.2, 0), n)
+    robot_start, robot_velocity = (6.0, 0.3), (-1.0, 0.0)
+    plan = straight_plan(robot_start, robot_velocity)
+    positions, _ = predict(net, [walker, walker_window(robot_start, robot_velocity, n)],
+                           {1: plan})
+    alone, _ = predict(net, [walker], {})
+    path = np.vstack([walker[-1], positions[0]])
+    robot_path = np.vstack([robot_start, plan])
+    assert passing_distance(np.vstack([walker[-1], alone[0]]), robot_path) < 0.32
+    assert passing_distance(path, robot_path) >= 0.5
 
 
 def test_a_plan_far_away_changes_nothing(net):
