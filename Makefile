@@ -14,7 +14,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
 	bench-ros \
 	train-real loso \
-	loso-modes loso-collisions \
+	loso-modes loso-collisions loso-conditional \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -78,18 +78,20 @@ train-real: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --init models/sfmgnet-synthetic.pt \
 		--out models
 
-# Leave one scene out: each scene scored by a model trained on the others (about 20 min).
+# Leave one scene out: each scene scored by models trained on the others, three seeds each
+# (mean ± sd in the tables; about 2 h on 2 cores). The fold models: runs/loso/<scene>/seed<k>/.
+LOSO_SEEDS ?= 0,1,2
 loso: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
-		--out runs/loso --json runs/loso.json
+		--seeds $(LOSO_SEEDS) --jobs 2 --out runs/loso --json runs/loso.json
 
 # Several futures, leave one scene out (after `make loso`): each fold's model calibrated on its
 # own training scenes, then scored with 5 modes on the scene it never saw (about 15 min).
 loso-modes: $(STAMP)
 	mkdir -p runs/loso-modes
 	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
-		$(BIN)/sfmgnet calibrate-modes --model runs/loso/$$scene/sfmgnet.pt && \
-		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/sfmgnet.pt \
+		$(BIN)/sfmgnet calibrate-modes --model runs/loso/$$scene/seed0/sfmgnet.pt && \
+		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
 			--predictors cv,cv3,sfmgnet --modes 5 --json runs/loso-modes/$$scene.json || exit 1; \
 	done
 
@@ -97,10 +99,27 @@ loso-modes: $(STAMP)
 loso-collisions: $(STAMP)
 	mkdir -p runs/loso-collisions
 	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
-		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/sfmgnet.pt \
+		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
 			--predictors cv,cv3,sfmgnet-synthetic,sfmgnet \
 			--json runs/loso-collisions/$$scene.json || exit 1; \
 	done
+
+# The conditional protocol, leave one scene out (after `make loso`): each fold model of each
+# seed scored with and without a neighbour's true future, the forces-off model and the paper's
+# synthetic one beside the first seed's; then the ratios over the seeds (about 1 h).
+loso-conditional: $(STAMP)
+	mkdir -p runs/loso-conditional
+	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		for seed in $(subst $(comma), ,$(LOSO_SEEDS)); do \
+			if [ $$seed = $(firstword $(subst $(comma), ,$(LOSO_SEEDS))) ]; then \
+				extra=",sfmgnet-kinematic,sfmgnet-synthetic"; else extra=""; fi; \
+			$(BIN)/sfmgnet evaluate --scenes $$scene \
+				--model runs/loso/$$scene/seed$$seed/sfmgnet.pt \
+				--predictors cv3,sfmgnet$$extra --condition nearest \
+				--json runs/loso-conditional/$$scene-seed$$seed.json || exit 1; \
+		done; \
+	done
+	$(BIN)/sfmgnet conditional-table runs/loso-conditional/*.json
 
 # Agent counts of the compiled buckets (IREE, generic x86-64): the latency path of one scene.
 COMPILE_BUCKETS ?= 8,16,24,32

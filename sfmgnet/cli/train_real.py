@@ -52,22 +52,44 @@ def add_real_arguments(train: argparse.ArgumentParser) -> None:
     real.add_argument("--noise-augment", type=non_negative_float, default=0.08,
                       help="largest std of noise added to a training entry's observed "
                            "annotations [m] (each entry draws its std from 0 to this)")
+    real.add_argument("--known-future-share", type=non_negative_float,
+                      default=0.5,
+                      help="share of the training entries in which a random half of the "
+                           "targets move along their true futures (teacher-forced "
+                           "neighbours, as a robot's plan makes them)")
+    real.add_argument("--collision-weight", type=non_negative_float,
+                      default=10.0,
+                      help="weight of the collision penalty (predicted pairs closer than "
+                           "0.2 m, or than the truth came) in the loss")
+    real.add_argument("--comfort-distance", type=positive_float,
+                      default=0.5,
+                      help="the collision penalty's cap on a pair whose true futures are "
+                           "known: predicted closer than min(their true smallest separation, "
+                           "this) pays the shortfall [m]")
     real.add_argument("--synthetic-model", type=Path, default=Path("models/sfmgnet-synthetic.pt"),
                       help="the paper's synthetic-trained weights: the --loso table's "
                            "sfmgnet-synthetic column, and the start when --init is not given")
+    real.add_argument("--seeds", type=name_list, default=None,
+                      help="--loso: train each fold with each of these seeds (comma-separated "
+                           "integers; default: --seed); the tables give mean ± sd over them")
+    real.add_argument("--jobs", type=positive_int, default=1,
+                      help="--loso: (fold, seed) trainings at once, each in its own process on "
+                           "one torch thread (the results do not depend on it)")
     real.add_argument("--json", type=Path, default=None, help="write the --loso results here")
 
 
 def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
     """Train the calibrated model on ``args.real_scenes`` (or run ``--loso``)."""
+    from sfmgnet.cli.conditional import format_speed_table
     from sfmgnet.data import SceneUnavailableError, load_scene
-    from sfmgnet.evaluate.harness import format_collision_table, format_table
-    from sfmgnet.evaluate.windows import scene_windows
-    from sfmgnet.train.calibrate import (
-        leave_one_scene_out,
-        train_real_model,
-        write_real_model,
+    from sfmgnet.evaluate.harness import (
+        format_collision_table,
+        format_table,
+        format_trajnet_collision_table,
     )
+    from sfmgnet.evaluate.windows import scene_windows
+    from sfmgnet.train.calibrate import train_real_model, write_real_model
+    from sfmgnet.train.loso import leave_one_scene_out
     from sfmgnet.train.real import RealTrainConfig
 
     # The recipe starts from the synthetic-trained modules: the paper's physics as the prior.
@@ -85,7 +107,10 @@ def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
                              validate_every=args.validate_every,
                              learn_modules=args.learn_modules, augment=not args.no_augment,
                              noise_augment_m=args.noise_augment,
-                             force_tolerance=args.force_tolerance, seed=args.seed)
+                             force_tolerance=args.force_tolerance,
+                             known_future_share=args.known_future_share,
+                             collision_weight=args.collision_weight,
+                             comfort_m=args.comfort_distance, seed=args.seed)
 
     def progress(entry: dict[str, Any]) -> None:
         if not args.quiet:
@@ -95,9 +120,13 @@ def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
     # The fold models are runs, not shipped weights: --out's default (models) is not theirs.
     out = Path("runs/loso") if args.loso and args.out == Path("models") else args.out
     try:
+        seeds = [int(seed) for seed in args.seeds] if args.seeds else [args.seed]
+    except ValueError as error:
+        raise CommandError(f"--seeds: not a comma-separated list of integers: {error}") from error
+    try:
         if args.loso:
-            results = leave_one_scene_out(scenes, init, config,
-                                          _loso_baselines(args), out, progress)
+            results = leave_one_scene_out(scenes, init, config, seeds,
+                                          _loso_baselines(args), out, progress, args.jobs)
         else:
             result, source, losses = train_real_model(scenes, init, config, progress)
             card = write_real_model(result, source, losses, scenes, init, config, args.out)
@@ -109,16 +138,26 @@ def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
         print("learned constants: " + ", ".join(f"{k} {v:.3f}"
                                                 for k, v in card["constants"].items()))
         return
-    print("LEAVE-ONE-SCENE-OUT: each scene scored by a model trained on the others only")
+    print("LEAVE-ONE-SCENE-OUT: each scene scored by models trained on the others only "
+          f"(seeds {', '.join(map(str, seeds))}: mean ± sd over them)")
     print("ADE/FDE [m], 8 observed / 12 predicted steps of 0.4 s")
     print(format_table(results))
     print()
     print("near-collision rate [% of future steps with two pedestrians closer than 0.1 m]")
     print(format_collision_table(results))
+    print()
+    print("Trajnet++ Col-I / Col-II [% of targets]; ground truth's Col-I: " + ", ".join(
+        f"{scene} {truth['col1']:.2f}" for scene, truth in results["ground_truth"].items()))
+    print(format_trajnet_collision_table(results))
+    print()
+    print("ADE [m] by the target's observed mean speed (standing < 0.1 m/s)")
+    print(format_speed_table(results))
     for scene, fold in results["folds"].items():
-        print(f"fold {scene}: trained on {', '.join(fold['training_scenes'])}, goal source "
-              f"{fold['goal_source']}, best step {fold['best_step']}, {fold['seconds']:.0f} s; "
-              + ", ".join(f"{k} {v:.3f}" for k, v in fold["constants"].items()))
+        for seed, run in fold.items():
+            print(f"fold {scene} {seed}: trained on {', '.join(run['training_scenes'])}, goal "
+                  f"source {run['goal_source']}, best step {run['best_step']}, "
+                  f"{run['seconds']:.0f} s; "
+                  + ", ".join(f"{k} {v:.3f}" for k, v in run["constants"].items()))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + "\n")

@@ -1,12 +1,12 @@
 """`sfmgnet train --real-scenes`: the calibrated model trained on real scenes, its card, and
-the leave-one-scene-out protocol (each scene scored only by a model that never saw it)."""
+the choices made on the training scenes' validation parts (the goal source, the forces kept).
+The leave-one-scene-out protocol is ``sfmgnet.train.loso``."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import logging
-import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,12 +15,8 @@ import numpy as np
 import torch
 
 import sfmgnet
-from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.config import SFMGParams
 from sfmgnet.contract import GOAL_SOURCES
-from sfmgnet.evaluate.harness import evaluate
-from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
-from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
-from sfmgnet.evaluate.registry import ALL_SUFFIXES
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import MODULES, SFMGNet
@@ -30,10 +26,10 @@ from sfmgnet.train.real import (
     RealTrainResult,
     SceneSamples,
     balanced_loss,
-    scene_samples,
     time_split,
     train_calibrated,
     validation_errors,
+    validation_set,
 )
 
 logger = logging.getLogger(__name__)
@@ -76,15 +72,16 @@ def validation_samples(scenes: Mapping[str, WindowBatch], config: RealTrainConfi
     samples = {}
     for name, windows in scenes.items():
         _, validation = time_split(windows, config.validation_fraction)
-        samples[name] = scene_samples(windows.select(validation), goal_source, window_steps)
+        samples[name] = validation_set(windows.select(validation), goal_source, window_steps)
     return samples
 
 
 def validation_loss(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples],
                     config: RealTrainConfig) -> float:
-    """Validation loss (ADE + w·FDE), the scenes weighted equally."""
-    return balanced_loss(validation_errors(net.float(), samples, SFMGParams()),
-                         config.fde_weight)
+    """The validation objective (``balanced_loss``), the scenes weighted equally."""
+    return balanced_loss(validation_errors(net.float(), samples, SFMGParams(),
+                                           comfort_m=config.comfort_m),
+                         config.fde_weight, config.collision_weight)
 
 
 def choose_forces(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
@@ -172,58 +169,3 @@ def write_real_model(result: RealTrainResult, goal_source: str,
     }
     (out / CARD_NAME).write_text(json.dumps(card, indent=2) + "\n")
     return card
-
-
-def fold_predictors(net: CalibratedSFMGNet, goal_source: str) -> list[Predictor]:
-    """The fold's model and its ablations: sfmgnet, sfmgnet-att, -abr, -abrpr, and
-    -kinematic (every force off: where the error goes without the physics)."""
-    net = net.double().eval()
-    return [SFMGNetPredictor(net, "sfmgnet" + suffix, ablation, goal_config=GoalConfig(),
-                             goal_source=goal_source)
-            for suffix, ablation in ALL_SUFFIXES.items()]
-
-
-def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,
-                        config: RealTrainConfig, baselines: Sequence[Predictor] = (),
-                        out: Path | None = None,
-                        progress: Callable[[dict[str, Any]], None] | None = None
-                        ) -> dict[str, Any]:
-    """For each scene, a model trained on the others (settings and goal source chosen on
-    their validation parts) evaluated on it; ``baselines`` (e.g. cv, cv3, the synthetic
-    model) beside it on the same windows.
-
-    Returns:
-        ``sfmgnet evaluate``'s JSON shape over the held-out scenes, with ``"folds"``: per
-        scene, what its model was trained on, its goal source, constants and training time.
-    """
-    if len(scenes) < 2:
-        raise ValueError("scenes: leave-one-scene-out needs at least two scenes")
-    baselines = list(baselines) or [p for name, p in baseline_predictors().items()
-                                    if name in ("cv", "cv3")]
-    merged: dict[str, Any] = {}
-    folds: dict[str, Any] = {}
-    for held_out, windows in scenes.items():
-        started = time.perf_counter()
-        training = {name: w for name, w in scenes.items() if name != held_out}
-        result, source, losses = train_real_model(training, init, config, progress)
-        if out is not None:
-            write_real_model(result, source, losses, training, init, config, out / held_out)
-        fold = evaluate({held_out: windows}, [*baselines, *fold_predictors(result.net, source)])
-        folds[held_out] = {"training_scenes": list(training), "goal_source": source,
-                           "validation_loss_of_choices": losses,
-                           "best_step": result.best_step, "constants": result.net.constants(),
-                           "seconds": round(time.perf_counter() - started, 1)}
-        if not merged:
-            merged = fold
-        else:
-            merged["scenes"].update(fold["scenes"])
-            merged["ground_truth"].update(fold["ground_truth"])
-        logger.info("fold %s: %s", held_out, fold["scenes"][held_out])
-    names = list(next(iter(merged["scenes"].values())))
-    merged["average"] = {name: {metric: float(np.mean([row[name][metric]
-                                                      for row in merged["scenes"].values()]))
-                                for metric in ("ade", "fde")} for name in names}
-    merged["protocol"]["name"] = "leave-one-scene-out"
-    merged["folds"] = folds
-    merged["train_config"] = config.to_dict()
-    return merged

@@ -5,37 +5,53 @@ Samples are protocol windows exactly as a predictor receives them (``evaluate.wi
 scene entry holds every pedestrian annotated at the last two observed steps with the history it
 has, its group, the scene's obstacles; the network inputs are built by the evaluation's own
 ``network_inputs`` from the observed steps alone, and every agent, target or neighbour, moves
-under the model for the whole horizon (no teacher forcing). The loss is over the targets' 12
-outputs at 0.4 s: Euclidean ADE plus ``fde_weight`` × FDE.
+under the model for the whole horizon, except in a share ``known_future_share`` of the entries,
+where a random half of the targets move along their true futures as plans (the case a robot's
+plan creates: ``sfmgnet.train.interaction_signal``). The loss is over the predicted targets'
+12 outputs at 0.4 s: Euclidean ADE plus ``fde_weight`` × FDE, plus ``collision_weight`` × the
+collision penalty (predicted pairs closer than the truth allows).
 
 Validation is the last ``validation_fraction`` of each training recording by time: a window
-trains only if it ends before the validation part starts, so no annotation is in both. The
-kept weights are those of the best validation loss (scenes weighted equally).
+trains only if it ends before the validation part starts, so no annotation is in both. Each
+validation entry is predicted twice, as it is and with a fixed random half of its targets on
+their true futures; the validation objective is the mean of the two losses plus the collision
+term, scenes weighted equally, and the kept weights are those of its best value.
 """
 
 from __future__ import annotations
 
 import copy
 import logging
-import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from sfmgnet.config import GoalConfig, SFMGParams
+from sfmgnet.config import SFMGParams
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.metrics import displacement_errors
-from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import HORIZON_STEPS, WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.physics.forces import Obstacles
+from sfmgnet.train.interaction_signal import (
+    COMFORT_DISTANCE_M,
+    collision_penalty,
+    with_known_futures,
+)
+from sfmgnet.train.real_samples import (
+    SceneSamples,
+    augmented,
+    scene_samples,
+    with_annotation_noise,
+)
+
+__all__ = ["RealTrainConfig", "SceneSamples", "scene_samples", "train_calibrated"]
 
 logger = logging.getLogger(__name__)
 
@@ -58,8 +74,10 @@ class RealTrainConfig:
         validation_fraction: share of each training recording, by time, kept for validation.
         validate_every: steps between validations.
         goal_source: where the goal direction comes from (``contract.GOAL_SOURCES``).
-        learn_modules: also train net2–net4's own weights (else only their strengths, the
-            goal force, the clamp and the kinematic estimate).
+        learn_modules: also train net2's own weights, the synthetic-trained obstacle profile
+            (else only its strength; net3 and net4 of this model, the anticipation kernels and
+            the formation gains, are always trained, as are the goal force, the clamp, the
+            standing speed and the kinematic estimate).
         augment: random rotation and mirror of each step's scenes.
         noise_augment_m: largest std of Gaussian noise added to the observed annotations of
             two thirds of the training entries [m] (each draws its std uniformly from 0 to
@@ -69,6 +87,13 @@ class RealTrainConfig:
             validation loss by more than this share (differences below it are within what
             the choice of validation windows moves; the physics is the prior, and the
             pedestrian force is what keeps predicted walkers apart).
+        known_future_share: share of the training entries in which a random half of the
+            targets move along their true futures (``interaction_signal``).
+        collision_weight: weight of the collision penalty [m per m] in the loss (10: at 1 the
+            penalty moved nothing on the validation parts; with the 0.5 m comfort cap, 10 took
+            the univ fold's Col-I from 5.7 % to 2.8 % at equal ADE).
+        comfort_m: cap on the threshold of a pair whose true futures are known
+            (``interaction_signal.collision_penalty``) [m].
         seed: torch and numpy seed.
     """
 
@@ -84,6 +109,9 @@ class RealTrainConfig:
     augment: bool = True
     noise_augment_m: float = 0.08
     force_tolerance: float = 0.005
+    known_future_share: float = 0.5
+    collision_weight: float = 10.0
+    comfort_m: float = COMFORT_DISTANCE_M
     seed: int = 0
 
     def to_dict(self) -> dict[str, Any]:
@@ -118,153 +146,95 @@ def time_split(windows: WindowBatch, validation_fraction: float
     return train, validation
 
 
-@dataclass(frozen=True)
-class SceneSamples:
-    """A scene's entries as tensors in the rollout's input format, with their futures.
-
-    Attributes:
-        inputs: ``engine_contract.INPUTS`` name → (S, ...) float32/bool/int64 tensor.
-        future: (S, A, 12, 2) [m]; target_mask: (S, A) bool.
-        n_agents: (S,) real agents per entry (they come first on the agent axis).
-    """
-
-    inputs: dict[str, Tensor]
-    future: Tensor
-    target_mask: Tensor
-    n_agents: np.ndarray
-
-    @property
-    def n_entries(self) -> int:
-        return len(self.n_agents)
-
-    def take(self, index: np.ndarray) -> SceneSamples:
-        """Entries ``index``, trimmed to their largest number of agents."""
-        width = max(1, int(self.n_agents[index].max()))
-        picked = torch.as_tensor(index)
-
-        def cut(name: str, value: Tensor) -> Tensor:
-            if name == "module_mask":
-                return value
-            value = value[picked]
-            return value[:, :width] if name in _AGENT_AXIS_INPUTS else value
-
-        return SceneSamples({k: cut(k, v) for k, v in self.inputs.items()},
-                            self.future[picked][:, :width], self.target_mask[picked][:, :width],
-                            self.n_agents[index])
-
-
-_AGENT_AXIS_INPUTS = ("window", "agent_mask", "goal", "group_id")
-
-
-def scene_samples(windows: WindowBatch, goal_source: str, window_steps: int,
-                  goal_config: GoalConfig | None = None) -> SceneSamples:
-    """The entries of ``windows`` as training samples, built from their observed steps only
-    (``network_inputs``, the predictors' own input builder)."""
-    x = network_inputs(windows, goal_config or GoalConfig(), goal_source, "full", window_steps)
-    inputs = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in x.items()}
-    for name, value in inputs.items():
-        if value.dtype == torch.float64:
-            inputs[name] = value.float()
-    return SceneSamples(inputs, torch.from_numpy(windows.future).float(),
-                        torch.from_numpy(windows.target_mask),
-                        windows.agent_mask.sum(axis=1))
-
-
-def smoothed_tracks(history: np.ndarray, known: np.ndarray, passes: int = 2) -> np.ndarray:
-    """``history`` (..., 8, 2) with each fully observed track smoothed by ``passes`` of the
-    [1, 2, 1] / 4 kernel, its ends padded by linear extrapolation (so a straight track at
-    constant speed is unchanged); tracks with a missing annotation are returned as they are."""
-    smooth = history.copy()
-    for _ in range(passes):
-        padded = np.concatenate([2 * smooth[..., :1, :] - smooth[..., 1:2, :], smooth,
-                                 2 * smooth[..., -1:, :] - smooth[..., -2:-1, :]], axis=-2)
-        smooth = (padded[..., :-2, :] + 2 * padded[..., 1:-1, :] + padded[..., 2:, :]) / 4
-    full = known.all(axis=-1)
-    return np.where(full[..., None, None], smooth, history)
-
-
-def with_annotation_noise(windows: WindowBatch, max_std_m: float, rng: np.random.Generator,
-                          smooth_share: float = 1 / 3) -> WindowBatch:
-    """``windows`` with the observed annotations of each entry made noisier or smoother
-    than they were: a share ``smooth_share`` of the entries smoothed (``smoothed_tracks``:
-    the smooth, keyframe-interpolated style of zara01's annotations), the others given
-    Gaussian noise of a std drawn uniformly from [0, ``max_std_m``] [m] (eth's style and
-    beyond); futures unchanged. Either way the estimate sees tracks of a wider range of
-    annotation styles than its training scenes have, and learns to read the style from the
-    track."""
-    noise = rng.normal(0.0, 1.0, windows.history.shape) * rng.uniform(
-        0.0, max_std_m, (windows.n_scenes, 1, 1, 1))
-    smooth = rng.random(windows.n_scenes) < smooth_share
-    history = np.where(smooth[:, None, None, None],
-                       smoothed_tracks(windows.history, windows.history_mask),
-                       windows.history + noise)
-    return replace(windows, history=np.where(windows.history_mask[..., None], history, 0.0))
-
-
-def _rotate(points: Tensor, rotation: Tensor) -> Tensor:
-    """points (..., 2) @ rotation (2, 2)ᵀ."""
-    return points @ rotation.T
-
-
-def augmented(samples: SceneSamples, rng: np.random.Generator) -> SceneSamples:
-    """The same entries rotated by a random angle and, half the time, mirrored (x → −x)
-    about the origin: every position, goal, wall, pillar and future alike."""
-    angle = rng.uniform(-math.pi, math.pi)
-    rotation = torch.tensor([[math.cos(angle), -math.sin(angle)],
-                             [math.sin(angle), math.cos(angle)]], dtype=torch.float32)
-    if rng.random() < 0.5:
-        rotation = rotation @ torch.tensor([[-1.0, 0.0], [0.0, 1.0]])
-    x = dict(samples.inputs)
-    for name in ("window", "goal", "segments"):
-        x[name] = _rotate(x[name], rotation)
-    x["circles"] = torch.cat([_rotate(x["circles"][..., :2], rotation), x["circles"][..., 2:]],
-                             dim=-1)
-    return SceneSamples(x, _rotate(samples.future, rotation), samples.target_mask,
-                        samples.n_agents)
-
-
 def predict(net: CalibratedSFMGNet, samples: SceneSamples, params: SFMGParams) -> Tensor:
     """(S, A, 12, 2) predicted positions of every agent [m]."""
     x = samples.inputs
     obstacles = Obstacles.of_inputs(x)
     return network_rollout(net, x["window"], x["agent_mask"], x["goal"], x["group_id"],
-                           obstacles, x["module_mask"], params).positions
+                           obstacles, x["module_mask"], params, plan=x["plan"],
+                           plan_mask=x["plan_mask"]).positions
 
 
 def displacement_loss(predicted: Tensor, samples: SceneSamples, fde_weight: float
                       ) -> tuple[Tensor, Tensor, Tensor]:
-    """(loss, ADE, FDE), each the mean over the targets [m]: loss = ADE + w·FDE."""
+    """(loss, ADE, FDE), each the mean over the predicted targets (not on a plan) [m]:
+    loss = ADE + w·FDE."""
     error_sq = ((predicted - samples.future) ** 2).sum(-1)
-    error = torch.sqrt(error_sq.clamp_min(_DISTANCE_SQ_FLOOR_M2))[samples.target_mask]
+    scored = samples.target_mask & ~samples.inputs["plan_mask"]
+    error = torch.sqrt(error_sq.clamp_min(_DISTANCE_SQ_FLOOR_M2))[scored]
     ade, fde = error.mean(dim=1).mean(), error[:, -1].mean()
     return ade + fde_weight * fde, ade, fde
 
 
+def without_plans(samples: SceneSamples) -> SceneSamples:
+    """The same entries with nobody on a plan."""
+    x = dict(samples.inputs)
+    x["plan_mask"] = torch.zeros_like(x["plan_mask"])
+    return SceneSamples(x, samples.future, samples.target_mask, samples.n_agents)
+
+
+def validation_set(windows: WindowBatch, goal_source: str, window_steps: int,
+                   seed: int = 0) -> SceneSamples:
+    """Validation entries with a fixed random half of their targets' true futures as plans
+    (every entry; ``without_plans`` gives the unconditional copy)."""
+    return with_known_futures(scene_samples(windows, goal_source, window_steps),
+                              np.random.default_rng(seed), entry_share=1.0)
+
+
+def _scored_errors(net: CalibratedSFMGNet, part: SceneSamples, params: SFMGParams
+                   ) -> tuple[np.ndarray, np.ndarray, Tensor]:
+    """Per predicted target ADE and FDE [m] (``displacement_errors``) and the positions."""
+    predicted = predict(net, part, params)
+    scored = (part.target_mask & ~part.inputs["plan_mask"]).numpy()
+    ade, fde = displacement_errors(predicted.double().numpy(), part.future.double().numpy(),
+                                   scored)
+    return ade, fde, predicted
+
+
 def validation_errors(net: CalibratedSFMGNet, samples: Mapping[str, SceneSamples],
-                      params: SFMGParams, chunk: int = 128) -> dict[str, dict[str, float]]:
-    """ADE and FDE of ``net`` on each scene's samples [m], by the evaluation's own
-    ``displacement_errors``."""
+                      params: SFMGParams, chunk: int = 128,
+                      comfort_m: float = COMFORT_DISTANCE_M) -> dict[str, dict[str, float]]:
+    """Per scene [m]: ADE and FDE of ``net`` with nobody on a plan, ``known_ade`` and
+    ``known_fde`` of the targets not on a plan where the others' true futures are given
+    (``validation_set``), and the collision penalty of the plain rollout (with
+    ``comfort_m``)."""
     errors = {}
     with torch.no_grad():
         for name, scene in samples.items():
-            ade, fde = [], []
+            plain, known, penalty = ([], []), ([], []), []
             for start in range(0, scene.n_entries, chunk):
                 part = scene.take(np.arange(start, min(start + chunk, scene.n_entries)))
-                predicted = predict(net, part, params).double().numpy()
-                a, f = displacement_errors(predicted, part.future.double().numpy(),
-                                           part.target_mask.numpy())
-                ade.append(a)
-                fde.append(f)
-            ade_all, fde_all = np.concatenate(ade), np.concatenate(fde)
-            count = len(ade_all)
-            errors[name] = {"ade": float(ade_all.mean()) if count else 0.0,
-                            "fde": float(fde_all.mean()) if count else 0.0, "windows": count}
+                ade, fde, predicted = _scored_errors(net, without_plans(part), params)
+                plain[0].append(ade)
+                plain[1].append(fde)
+                movers = int(part.inputs["agent_mask"].sum())
+                penalty.append((float(collision_penalty(predicted, without_plans(part),
+                                                        comfort_m)) * movers, movers))
+                ade, fde, _ = _scored_errors(net, part, params)
+                known[0].append(ade)
+                known[1].append(fde)
+            ade_all, fde_all = np.concatenate(plain[0]), np.concatenate(plain[1])
+            known_ade, known_fde = np.concatenate(known[0]), np.concatenate(known[1])
+            errors[name] = {"ade": _mean(ade_all), "fde": _mean(fde_all),
+                            "known_ade": _mean(known_ade), "known_fde": _mean(known_fde),
+                            "collision": sum(p for p, _ in penalty)
+                            / max(1, sum(n for _, n in penalty)),
+                            "windows": len(ade_all)}
     return errors
 
 
-def balanced_loss(errors: Mapping[str, Mapping[str, float]], fde_weight: float) -> float:
-    """The scenes' mean of ADE + ``fde_weight`` × FDE (every scene weighs the same) [m]."""
-    return float(np.mean([e["ade"] + fde_weight * e["fde"] for e in errors.values()]))
+def _mean(values: np.ndarray) -> float:
+    return float(values.mean()) if len(values) else 0.0
+
+
+def balanced_loss(errors: Mapping[str, Mapping[str, float]], fde_weight: float,
+                  collision_weight: float = 0.0) -> float:
+    """The validation objective [m]: over the scenes (each weighing the same), the mean of
+    the plain and the known-future losses ADE + ``fde_weight`` × FDE, plus
+    ``collision_weight`` × the collision penalty."""
+    return float(np.mean([
+        (e["ade"] + fde_weight * e["fde"] + e["known_ade"] + fde_weight * e["known_fde"]) / 2
+        + collision_weight * e["collision"] for e in errors.values()]))
 
 
 @dataclass
@@ -304,15 +274,14 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
         if not train_mask.any() or not validation_mask.any():
             raise ValueError(f"scenes: {name} has no training or no validation windows")
         train_windows[name] = windows.select(train_mask)
-        validation_samples[name] = scene_samples(windows.select(validation_mask),
-                                                 config.goal_source, net.window_steps)
-    modules = (net.obstacle, net.pedestrian, net.group)
-    for module in modules:
-        module.requires_grad_(config.learn_modules)
+        validation_samples[name] = validation_set(windows.select(validation_mask),
+                                                  config.goal_source, net.window_steps)
+    net.obstacle.requires_grad_(config.learn_modules)
     trainable = [p for p in net.parameters() if p.requires_grad]
     optimiser = torch.optim.Adam(trainable, lr=config.lr)
-    initial = validation_errors(net, validation_samples, params)
-    best_loss, best_step = balanced_loss(initial, config.fde_weight), 0
+    initial = validation_errors(net, validation_samples, params, comfort_m=config.comfort_m)
+    best_loss = balanced_loss(initial, config.fde_weight, config.collision_weight)
+    best_step = 0
     best_state = copy.deepcopy(net.state_dict())
     best = initial
     history: list[dict[str, Any]] = [{"step": 0, "validation": initial}]
@@ -329,10 +298,15 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
                 chosen = with_annotation_noise(chosen, config.noise_augment_m, rng)
             part = scene_samples(chosen, config.goal_source, net.window_steps)
             part = part.take(np.arange(part.n_entries))  # trimmed to its own largest scene
+            part = with_known_futures(part, rng, config.known_future_share)
             if config.augment:
                 part = augmented(part, rng)
             part.inputs["module_mask"] = module_mask
-            loss, _, _ = displacement_loss(predict(net, part, params), part, config.fde_weight)
+            predicted = predict(net, part, params)
+            loss, _, _ = displacement_loss(predicted, part, config.fde_weight)
+            if config.collision_weight > 0:
+                loss = loss + config.collision_weight * collision_penalty(predicted, part,
+                                                                          config.comfort_m)
             losses.append(loss)
         loss = torch.stack(losses).mean()
         loss.backward()
@@ -340,8 +314,9 @@ def train_calibrated(net: CalibratedSFMGNet, scenes: Mapping[str, WindowBatch],
         optimiser.step()
         train_losses.append(float(loss.detach()))
         if step % config.validate_every == 0 or step == config.steps:
-            errors = validation_errors(net, validation_samples, params)
-            validation_loss = balanced_loss(errors, config.fde_weight)
+            errors = validation_errors(net, validation_samples, params,
+                                       comfort_m=config.comfort_m)
+            validation_loss = balanced_loss(errors, config.fde_weight, config.collision_weight)
             entry = {"step": step, "train_loss": float(loss.detach()), "grad_norm": grad_norm,
                      "validation": errors, "validation_loss": validation_loss,
                      "constants": net.constants()}

@@ -17,15 +17,8 @@ from sfmgnet.evaluate.windows import scene_windows
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.nn.weights import load_network, save_network
-from sfmgnet.train.real import (
-    RealTrainConfig,
-    predict,
-    scene_samples,
-    smoothed_tracks,
-    time_split,
-    train_calibrated,
-    with_annotation_noise,
-)
+from sfmgnet.train.real import RealTrainConfig, predict, time_split, train_calibrated
+from sfmgnet.train.real_samples import scene_samples, smoothed_tracks, with_annotation_noise
 
 
 def eth(data_root):
