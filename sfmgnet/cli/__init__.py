@@ -10,12 +10,22 @@ import sys
 from collections.abc import Callable, Sequence
 
 from sfmgnet import __version__
-from sfmgnet.cli import evaluate, export, figures, modes, replay, serve, simulate, train
+from sfmgnet.cli import (
+    conditional,
+    evaluate,
+    export,
+    figures,
+    modes,
+    replay,
+    serve,
+    simulate,
+    train,
+)
 from sfmgnet.cli.common import CommandError
 
 __all__ = ["CommandError", "build_parser", "main"]
 #: The subcommand modules, in the order ``--help`` lists them.
-FAMILIES = (simulate, evaluate, train, modes, export, serve, replay, figures)
+FAMILIES = (simulate, evaluate, conditional, train, modes, export, serve, replay, figures)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -15,6 +15,13 @@ from sfmgnet.cli.common import (
     name_list,
     positive_float,
 )
+from sfmgnet.cli.conditional import (
+    evaluate_conditional,
+    format_conditional,
+    format_intervals,
+    format_speed_table,
+    ratio_intervals,
+)
 from sfmgnet.cli.modes import print_modes
 from sfmgnet.contract import (
     DEFAULT_GOAL_SOURCE,
@@ -91,7 +98,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         raise CommandError(f"--scenes: none of {', '.join(wanted)} is available under {root}"
                            if wanted else "nothing to evaluate: give --scenes and/or "
                            "--synthetic")
-    results = evaluate(scenes, predictors)
+    errors: dict[str, Any] = {}
+    results = evaluate(scenes, predictors, errors)
     results["unavailable"] = unavailable
     results["protocol"]["name"] = args.protocol
     results["seen_in_training"] = {name: [s for s in scenes if s in seen.get(name, [])]
@@ -108,6 +116,27 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     print("Trajnet++ Col-I / Col-II [% of targets whose prediction comes within 0.2 m of "
           "another's prediction / true future, segments sampled at ends and middle]")
     print(format_trajnet_collision_table(results))
+    print("ground truth: " + ", ".join(
+        f"{scene} near-collisions {100 * t['collision_rate']:.2f}%, Col-I {t['col1']:.2f}%"
+        for scene, t in results["ground_truth"].items()))
+    print()
+    print("ADE [m] by the target's observed mean speed (windows): standing < 0.1 m/s, slow "
+          "0.1-0.6, walking 0.6-1.0, fast >= 1.0")
+    print(format_speed_table(results))
+    results["intervals"] = ratio_intervals(scenes, errors, args.predictors)
+    if any(results["intervals"].values()):
+        print()
+        print("ADE and FDE ratios with 95% block-bootstrap intervals (blocks of 20 consecutive "
+              "start frames; '(noise)': the interval holds 1)")
+        print(format_intervals(results["intervals"]))
+    if args.condition == "nearest":
+        if teacher_forced:
+            raise CommandError("--condition: not under the teacher-forced protocol")
+        results["conditional"] = evaluate_conditional(scenes, predictors, errors)
+        print()
+        print("CONDITIONAL: each target that comes within 1 m of another annotated person in "
+              "the true future, scored without and with that person's true future as a plan")
+        print(format_conditional(results["conditional"]))
     if any(results["seen_in_training"].values()):
         print("* seen in training: " + "; ".join(
             f"{name} on {', '.join(found)}" for name, found in results["seen_in_training"].items()
@@ -254,6 +283,11 @@ def register(commands: Any) -> None:
                                "the sampled constant-velocity baseline (1: single futures only)")
     evaluate.add_argument("--mode-spread", type=positive_float, default=DEFAULT_MODE_SPREAD_MPS,
                           help="σ_t = this × t [m/s] of each mode's Gaussian in the NLL")
+    evaluate.add_argument("--condition", choices=("none", "nearest"), default="none",
+                          help="nearest: also the conditional protocol: every target that "
+                               "comes within 1 m of another annotated person in the true "
+                               "future, scored without and with that person's true future "
+                               "as a plan (predictors that read plans)")
     evaluate.add_argument("--format", choices=("opentraj", "trajnet"), default="opentraj",
                           help="opentraj: --scenes of an OpenTraj-layout root; trajnet: every "
                                "Trajnet++ .ndjson file under --data-root, each a scene (its "

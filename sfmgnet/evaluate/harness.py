@@ -6,14 +6,17 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sfmgnet.contract import ANNOTATION_STEP_S
 from sfmgnet.evaluate.metrics import (
+    SPEED_BANDS,
     displacement_errors,
     near_collision_rate,
+    observed_mean_speed,
     trajnet_collision_rates,
 )
 from sfmgnet.evaluate.predictors import Predictor
@@ -29,17 +32,52 @@ def check_prediction_shape(name: str, positions: np.ndarray, windows: WindowBatc
                          f"expected {expected}")
 
 
-def evaluate_windows(windows: WindowBatch, predictor: Predictor) -> dict[str, Any]:
-    """ADE, FDE, window count and near-collision rate of one predictor on one scene."""
+@dataclass(frozen=True)
+class TargetErrors:
+    """One predictor's errors on one scene, window by window (in (entry, agent) order), for
+    intervals: ``entry`` (N,) the scene entry (start frame) of each window; ``ade``, ``fde``
+    (N,) [m]; ``positions`` (S, A, 12, 2) the whole prediction [m]."""
+
+    entry: np.ndarray
+    ade: np.ndarray
+    fde: np.ndarray
+    positions: np.ndarray
+
+
+#: scene → predictor → its :class:`TargetErrors`, filled by :func:`evaluate` when given.
+ErrorStore = dict[str, dict[str, TargetErrors]]
+
+
+def speed_band_errors(windows: WindowBatch, ade: np.ndarray) -> dict[str, dict[str, float]]:
+    """ADE [m] and window count per band of the targets' observed mean speed
+    (``metrics.SPEED_BANDS``), ``ade`` in (entry, agent) order."""
+    speed = observed_mean_speed(windows.history, windows.history_mask,
+                                windows.step_s)[windows.target_mask]
+    bands = {}
+    for name, low, high in SPEED_BANDS:
+        inside = (speed >= low) & (speed < high)
+        bands[name] = {"ade": float(ade[inside].mean()) if inside.any() else float("nan"),
+                       "windows": int(inside.sum())}
+    return bands
+
+
+def evaluate_windows(windows: WindowBatch, predictor: Predictor,
+                     errors: dict[str, TargetErrors] | None = None) -> dict[str, Any]:
+    """ADE, FDE, window count, near-collision rate, Trajnet++'s Col-I/Col-II and the ADE by
+    observed speed of one predictor on one scene; its per-window errors into ``errors``."""
     started = time.perf_counter()
     prediction = predictor.predict(windows)
     check_prediction_shape(predictor.name, prediction.positions, windows)
     ade, fde = displacement_errors(prediction.positions, windows.future, windows.target_mask)
+    if errors is not None:
+        errors[predictor.name] = TargetErrors(np.nonzero(windows.target_mask)[0], ade, fde,
+                                              prediction.positions)
     valid = np.broadcast_to(windows.agent_mask[:, :, None], prediction.positions.shape[:3])
     result = {
         "ade": float(ade.mean()) if len(ade) else float("nan"),
         "fde": float(fde.mean()) if len(fde) else float("nan"),
         "windows": len(ade),
+        "by_speed": speed_band_errors(windows, ade),
         "collision_rate": near_collision_rate(prediction.positions, valid, windows.target_mask),
         **{k: v for k, v in trajnet_collision_rates(
             prediction.positions, windows.future, windows.future_mask, windows.agent_mask,
@@ -50,14 +88,16 @@ def evaluate_windows(windows: WindowBatch, predictor: Predictor) -> dict[str, An
     return result
 
 
-def evaluate(scenes: Mapping[str, WindowBatch], predictors: Sequence[Predictor]
-             ) -> dict[str, Any]:
-    """Every predictor on every scene.
+def evaluate(scenes: Mapping[str, WindowBatch], predictors: Sequence[Predictor],
+             errors: ErrorStore | None = None) -> dict[str, Any]:
+    """Every predictor on every scene (each one's per-window errors into ``errors``, if
+    given).
 
     Returns:
-        ``{"protocol": {...}, "scenes": {scene: {predictor: {ade, fde, windows,
-        collision_rate}}}, "average": {predictor: {ade, fde}}, "ground_truth": {scene:
-        {collision_rate, windows}}}``; the average is the mean over the listed scenes.
+        ``{"protocol": {...}, "scenes": {scene: {predictor: {ade, fde, windows, by_speed,
+        collision_rate, col1, col2}}}, "average": {predictor: {ade, fde}}, "ground_truth":
+        {scene: {collision_rate, col1, windows}}}``; the average is the mean over the listed
+        scenes; the truth's Col-I is its own targets' futures against the others' futures.
     """
     results: dict[str, Any] = {
         "protocol": {"obs": OBSERVED_STEPS, "pred": HORIZON_STEPS, "step_s": ANNOTATION_STEP_S},
@@ -66,10 +106,15 @@ def evaluate(scenes: Mapping[str, WindowBatch], predictors: Sequence[Predictor]
         "ground_truth": {},
     }
     for scene, windows in scenes.items():
-        results["scenes"][scene] = {p.name: evaluate_windows(windows, p) for p in predictors}
+        kept = None if errors is None else errors.setdefault(scene, {})
+        results["scenes"][scene] = {p.name: evaluate_windows(windows, p, kept)
+                                    for p in predictors}
+        known = windows.agent_mask & windows.future_mask.all(axis=-1)
         results["ground_truth"][scene] = {
             "collision_rate": near_collision_rate(windows.future, windows.future_mask,
                                                   windows.target_mask),
+            "col1": trajnet_collision_rates(windows.future, windows.future, windows.future_mask,
+                                            known, windows.target_mask)["col1"],
             "windows": windows.n_windows,
         }
     for predictor in predictors:
@@ -90,7 +135,11 @@ def format_table(results: Mapping[str, Any], digits: int = 3) -> str:
     seen = results.get("seen_in_training", {})
     lines = ["| scene | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
 
-    def cell(entry: Mapping[str, float]) -> str:
+    def cell(entry: Mapping[str, Any]) -> str:
+        sd = entry.get("sd")
+        if sd and (sd.get("ade") or sd.get("fde")):  # the mean over seeds ± their sd
+            return (f"{entry['ade']:.{digits}f}±{sd['ade']:.{digits}f}/"
+                    f"{entry['fde']:.{digits}f}±{sd['fde']:.{digits}f}")
         return f"{entry['ade']:.{digits}f}/{entry['fde']:.{digits}f}"
 
     for scene, row in results["scenes"].items():
@@ -108,7 +157,8 @@ def format_collision_table(results: Mapping[str, Any]) -> str:
     for scene, row in results["scenes"].items():
         truth = results["ground_truth"][scene]
         lines.append(f"| {scene} | {truth['windows']} | {100 * truth['collision_rate']:.2f} | "
-                     + " | ".join(f"{100 * row[n]['collision_rate']:.2f}" for n in names) + " |")
+                     + " | ".join(_percent(row[n], "collision_rate", 100) for n in names)
+                     + " |")
     return "\n".join(lines)
 
 
@@ -118,5 +168,12 @@ def format_trajnet_collision_table(results: Mapping[str, Any]) -> str:
     lines = ["| scene | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for scene, row in results["scenes"].items():
         lines.append(f"| {scene} | " + " | ".join(
-            f"{row[n]['col1']:.2f} / {row[n]['col2']:.2f}" for n in names) + " |")
+            f"{_percent(row[n], 'col1', 1)} / {_percent(row[n], 'col2', 1)}" for n in names)
+                     + " |")
     return "\n".join(lines)
+
+
+def _percent(entry: Mapping[str, Any], metric: str, scale: float) -> str:
+    """``entry[metric]`` × ``scale`` [%], with ± the seeds' standard deviation if it has one."""
+    sd = entry.get("sd", {}).get(metric)
+    return f"{scale * entry[metric]:.2f}" + (f"±{scale * sd:.2f}" if sd else "")

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Final
+
 import numpy as np
+
+#: Bands of a target's observed mean speed [m/s], low end inclusive: the standing (who chose
+#: where they stand, and whom no force should push), the slow, walkers and the fast.
+SPEED_BANDS: Final = (("standing", 0.0, 0.1), ("slow", 0.1, 0.6), ("walking", 0.6, 1.0),
+                      ("fast", 1.0, float("inf")))
 
 #: Two pedestrians closer than this are a near-collision (Sun et al. 2020's criterion, as in
 #: the paper) [m].
@@ -21,6 +28,20 @@ def displacement_errors(predicted: np.ndarray, future: np.ndarray,
     """
     error = np.linalg.norm(predicted - future, axis=-1)[target_mask]  # (N, T)
     return error.mean(axis=1), error[:, -1]
+
+
+def observed_mean_speed(history: np.ndarray, history_mask: np.ndarray, step_s: float
+                        ) -> np.ndarray:
+    """(S, A) mean speed over each agent's observed displacements between consecutive
+    annotated steps [m/s] (0 with fewer than two).
+
+    Args:
+        history: (S, A, T, 2) [m]; history_mask: (S, A, T) bool; step_s: annotation step [s].
+    """
+    both = history_mask[:, :, 1:] & history_mask[:, :, :-1]
+    step = np.linalg.norm(history[:, :, 1:] - history[:, :, :-1], axis=-1)
+    count = both.sum(axis=-1)
+    return np.where(both, step, 0.0).sum(axis=-1) / np.maximum(count, 1) / step_s
 
 
 def near_collisions(positions: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -1,0 +1,65 @@
+"""The conditional protocol (sfmgnet.evaluate.conditional) on a real scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sfmgnet.config import GoalConfig
+from sfmgnet.data import load_scene
+from sfmgnet.evaluate.conditional import (
+    CONDITION_RADIUS_M,
+    _copies,
+    conditional_errors,
+    conditional_pairs,
+    conditional_positions,
+)
+from sfmgnet.evaluate.network_predictor import network_inputs
+from sfmgnet.evaluate.registry import network_predictors
+from sfmgnet.evaluate.windows import scene_windows
+
+
+@pytest.fixture(scope="module")
+def eth(data_root):
+    windows = scene_windows(load_scene(data_root, "eth"))
+    return windows.select(np.arange(120, 220))  # a stretch with crowds and groups
+
+
+def test_each_conditioned_target_gets_its_nearest_partner_within_a_metre(eth):
+    pairs = conditional_pairs(eth)
+    assert len(pairs) > 20
+    known = eth.future_mask.all(axis=-1) & eth.agent_mask
+    conditioned = set(zip(pairs.entry.tolist(), pairs.target.tolist(), strict=True))
+    for s, a in zip(*np.nonzero(eth.target_mask), strict=True):
+        gaps = np.linalg.norm(eth.future[s, a][None] - eth.future[s], axis=-1).min(axis=-1)
+        gaps[~known[s]] = np.inf
+        gaps[a] = np.inf
+        assert ((s, a) in conditioned) == (gaps.min() < CONDITION_RADIUS_M)
+    for s, a, b in zip(pairs.entry, pairs.target, pairs.partner, strict=True):
+        gaps = np.linalg.norm(eth.future[s, a][None] - eth.future[s], axis=-1).min(axis=-1)
+        gaps[~known[s]] = np.inf
+        gaps[a] = np.inf
+        assert b == gaps.argmin() and known[s, b] and b != a
+
+
+def test_a_copy_gives_only_the_partner_its_true_future(eth):
+    pairs = conditional_pairs(eth)
+    inputs = network_inputs(eth, GoalConfig(), "heading3", "full", 29)
+    copies = _copies(inputs, eth, pairs, slice(0, 10))
+    for row in range(10):
+        s, b = pairs.entry[row], pairs.partner[row]
+        assert copies["plan_mask"][row].sum() == 1 and copies["plan_mask"][row, b]
+        np.testing.assert_array_equal(copies["plan"][row, b], eth.future[s, b])
+        width = copies["window"].shape[1]
+        np.testing.assert_array_equal(copies["window"][row], inputs["window"][s, :width])
+
+
+def test_a_model_with_every_force_off_cannot_use_a_plan(eth):
+    predictor = network_predictors(Path("models/sfmgnet.pt"))["sfmgnet-kinematic"]
+    pairs = conditional_pairs(eth)
+    plain = predictor.predict(eth).positions
+    errors = conditional_errors(eth, pairs, plain, conditional_positions(predictor, eth, pairs))
+    np.testing.assert_allclose(errors.ade_with, errors.ade_without, atol=1e-12)
+    np.testing.assert_allclose(errors.fde_with, errors.fde_without, atol=1e-12)
