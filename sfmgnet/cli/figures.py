@@ -12,6 +12,7 @@ from sfmgnet.cli.common import (
     CommandError,
     data_root_of,
     frame_range,
+    name_list,
     with_flags,
 )
 
@@ -105,6 +106,32 @@ def cmd_plot_forces(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
+def cmd_plot_interactions(args: argparse.Namespace) -> None:
+    """Each force of the real-data model against the distance and time to the closest
+    approach, on real scenes."""
+    from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+    from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.windows import scene_windows
+    from sfmgnet.nn.calibrated import CalibratedSFMGNet
+    from sfmgnet.nn.weights import load_network, training_card
+    from sfmgnet.plots_interactions import plot_interactions
+
+    try:
+        net = load_network(args.model)
+    except (FileNotFoundError, ValueError) as error:
+        raise CommandError(f"--model: {error}") from error
+    if not isinstance(net, CalibratedSFMGNet):
+        raise CommandError(f"--model: {args.model} is the paper's synthetic-trained model; "
+                           "its pedestrian force does not read closest approaches")
+    root = data_root_of(args)
+    try:
+        scenes = {name: scene_windows(load_scene(root, name)) for name in args.scenes}
+    except SceneUnavailableError as error:
+        raise CommandError(f"--scenes: {error}") from error
+    source = training_card(args.model).get("goal_source", DEFAULT_GOAL_SOURCE)
+    print(f"wrote {plot_interactions(net, scenes, source, args.out)}")
+
+
 def _id_range(text: str) -> list[int]:
     ids: list[int] = []
     try:
@@ -180,6 +207,17 @@ def register(commands: Any) -> None:
                         default=Path("models/sfmgnet-synthetic.pt"))
     forces.add_argument("--out", type=Path, default=Path("forces.png"), help="output PNG")
     forces.set_defaults(handler=cmd_plot_forces)
+
+    interactions = commands.add_parser(
+        "plot-interactions", help="each force of the real-data model against the distance "
+                                  "and time to the closest approach, on real scenes",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    interactions.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
+    interactions.add_argument("--scenes", type=name_list, default=["eth", "zara01", "univ"])
+    interactions.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
+    interactions.add_argument("--out", type=Path, default=Path("interactions.png"),
+                              help="output PNG")
+    interactions.set_defaults(handler=cmd_plot_interactions)
 
     plot_scene = commands.add_parser(
         "plot-scene", help="draw a stretch of a real scene over its reference image",
