@@ -35,9 +35,9 @@ import orjson
 import uvicorn
 
 from clients.load import Connection
-from service.app import create_app
+from service.api.app import create_app
+from service.core.settings import Settings, parse_engine_cpu
 from service.server import uvicorn_options
-from service.settings import Settings, parse_engine_cpu
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
 

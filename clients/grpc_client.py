@@ -9,9 +9,9 @@ from typing import Any
 
 import grpc
 
-from service.grpc_convert import batch_message, predict_message, snapshot_message
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2 as pb
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
+from service.grpc.convert import batch_message, predict_message, snapshot_message
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
 
 
 class GrpcPredictorClient:

@@ -6,7 +6,7 @@ import logging
 import os
 from typing import Any
 
-from service.settings import Settings
+from service.core.settings import Settings
 
 logger = logging.getLogger("service")
 
@@ -26,7 +26,7 @@ def run(settings: Settings, host: str, port: int) -> None:
     environment, which these settings are written into first (none pins a CPU)."""
     import uvicorn
 
-    from service.app import create_app
+    from service.api.app import create_app
 
     if settings.api_keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(settings.api_keys),
@@ -34,7 +34,7 @@ def run(settings: Settings, host: str, port: int) -> None:
     options = uvicorn_options(host, port)
     if settings.workers > 1:
         os.environ.update(settings.environment())
-        uvicorn.run("service.app:app_from_env", factory=True, workers=settings.workers,
+        uvicorn.run("service.api.app:app_from_env", factory=True, workers=settings.workers,
                     **options)
         return
     uvicorn.run(create_app(settings), **options)

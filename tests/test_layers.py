@@ -10,7 +10,7 @@ from pathlib import Path
 #: The project's packages (the roots of every module this test follows).
 PACKAGES = ("sfmgnet", "service", "clients", "model_export")
 #: Generated code, left as the generator writes it.
-GENERATED = ("service/grpc_gen/",)
+GENERATED = ("service/grpc/gen/",)
 MAX_FILE_LINES = 400
 MAX_FUNCTION_LINES = 120
 
@@ -105,7 +105,7 @@ def test_routes_compute_no_physics():
     found = modules()
     known = set(found)
     for module, path in found.items():
-        if not module.startswith("service.routes"):
+        if not module.startswith("service.api.routes"):
             continue
         for target, line in imports(module, path, known):
             assert target.startswith("service."), f"{path}:{line} imports {target}"

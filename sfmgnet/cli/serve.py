@@ -20,7 +20,7 @@ from sfmgnet.cli.common import (
 logger = logging.getLogger("sfmgnet")
 
 
-#: The ``serve`` flag of each setting it sets (service/settings.py).
+#: The ``serve`` flag of each setting it sets (service/core/settings.py).
 SERVE_FLAGS = {"model_path": "--model", "api_keys_file": "--api-keys-file",
                "workers": "--workers", "grpc_port": "--grpc-port",
                "session_store": "--session-store", "engine_cpu": "--engine-cpu",
@@ -39,12 +39,12 @@ def settings_error(error: Any) -> CommandError:
 
 
 def engine_cpu_of(option: str) -> int | None:
-    """``--engine-cpu`` of one serving process (:func:`service.settings.parse_engine_cpu`).
+    """``--engine-cpu`` of one serving process (:func:`service.core.settings.parse_engine_cpu`).
 
     Raises:
         CommandError: not 'auto', 'none' or one of this process's CPUs leaving another free.
     """
-    from service.settings import parse_engine_cpu
+    from service.core.settings import parse_engine_cpu
 
     try:
         return parse_engine_cpu(option)
@@ -56,8 +56,8 @@ def cmd_serve(args: argparse.Namespace) -> None:
     """Serve the exported model over HTTP (the only place the library starts the service)."""
     from pydantic import ValidationError
 
+    from service.core.settings import Settings
     from service.server import run
-    from service.settings import Settings
 
     if not args.model.is_file():
         raise CommandError(f"--model: no such file: {args.model} (run `sfmgnet export`)")
@@ -75,7 +75,7 @@ def cmd_openapi(args: argparse.Namespace) -> None:
     """Write the app's OpenAPI schema (the committed openapi.yaml)."""
     import yaml
 
-    from service.app import create_app
+    from service.api.app import create_app
 
     schema = create_app().openapi()
     args.out.write_text(yaml.safe_dump(schema, sort_keys=False, allow_unicode=True))

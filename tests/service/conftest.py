@@ -18,8 +18,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from clients.http_client import SFMGNetClient
-from service.app import create_app
-from service.settings import Settings
+from service.api.app import create_app
+from service.core.settings import Settings
 from sfmgnet.engine import Engine
 
 EXAMPLES = Path("service/examples")

@@ -1,4 +1,4 @@
-"""glibc malloc thresholds (service/allocator.py): they take effect, an operator's own malloc
+"""glibc malloc thresholds (service/core/allocator.py): they take effect, an operator's own malloc
 settings are left alone, and bad values are refused."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from service.allocator import raise_malloc_thresholds
-from service.settings import Settings
+from service.core.allocator import raise_malloc_thresholds
+from service.core.settings import Settings
 
 ROOT = Path(__file__).parents[2]
 
@@ -41,7 +41,7 @@ PROBE = textwrap.dedent("""
     libc.mallinfo2.restype = MallInfo2
     why = "not asked"
     if sys.argv[1] == "raised":
-        from service.allocator import raise_malloc_thresholds
+        from service.core.allocator import raise_malloc_thresholds
         why = raise_malloc_thresholds(32)
     before = libc.mallinfo2().hblks
     buffer = ctypes.create_string_buffer(4 << 20)

@@ -341,8 +341,8 @@ def test_every_error_a_route_gives_is_documented_as_a_problem(client):
 
 
 def test_every_route_parses_with_orjson_and_a_405_names_every_method(client):
-    from service.routes import operations, prediction, sessions
-    from service.routes.encoding import OrjsonRoute
+    from service.api.encoding import OrjsonRoute
+    from service.api.routes import operations, prediction, sessions
 
     routes = [r for m in (operations, prediction, sessions) for r in m.router.routes]
     assert len(routes) >= 9 and all(isinstance(r, OrjsonRoute) for r in routes)
@@ -359,7 +359,7 @@ def test_route_dependencies_run_on_the_event_loop():
     (0.4 ms of a 20-agent snapshot when the routers first moved). Every one is async."""
     import inspect
 
-    from service.routes import operations, prediction, sessions
+    from service.api.routes import operations, prediction, sessions
 
     def calls(dependant):
         for dependency in dependant.dependencies:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from service.batcher import EngineBatcher
+from service.core.engine_scheduler import EngineBatcher
 from sfmgnet.engine import Engine, SceneInput, ScenePrediction
 
 

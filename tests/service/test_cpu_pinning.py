@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from service.app import pin_event_loop
-from service.batcher import EngineBatcher
+from service.api.app import pin_event_loop
+from service.core.engine_scheduler import EngineBatcher
 from sfmgnet.cli import CommandError, main
 from sfmgnet.cli.serve import engine_cpu_of
 from sfmgnet.cpus import allowed_cpus
@@ -105,7 +105,7 @@ def test_engine_cpu_option(capsys):
 def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
     import uvicorn
 
-    from service.settings import Settings
+    from service.core.settings import Settings
 
     started: list[tuple[Any, dict]] = []
     monkeypatch.setattr(uvicorn, "run", lambda app, **options: started.append((app, options)))
@@ -121,7 +121,7 @@ def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
     assert main(["serve"]) == 0  # auto
     assert started[-1][0].state.settings.engine_cpu == max(ALLOWED)
     assert main(["serve", "--workers", "2", "--session-store", "redis://127.0.0.1:1/0"]) == 0
-    assert started[-1][0] == "service.app:app_from_env"
+    assert started[-1][0] == "service.api.app:app_from_env"
     assert os.environ["SFMGNET_ENGINE_CPU"] == "none"  # what every worker reads
     monkeypatch.setenv("SFMGNET_ENGINE_CPU", "fast")
     with pytest.raises(ValueError, match="engine_cpu: 'fast'; 'auto', 'none' or a CPU"):

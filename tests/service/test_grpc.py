@@ -14,7 +14,7 @@ from grpc_health.v1 import health_pb2, health_pb2_grpc
 from grpc_reflection.v1alpha import reflection_pb2, reflection_pb2_grpc
 
 from clients.grpc_client import GrpcPredictorClient
-from service.grpc_codegen import OUT, generate
+from service.grpc.codegen import OUT, generate
 from tests.service.conftest import free_port, moved, start_server
 
 
@@ -158,4 +158,4 @@ def test_generated_code_is_fresh(tmp_path):
     for path in fresh:
         committed = OUT / path.relative_to(tmp_path)
         assert filecmp.cmp(path, committed, shallow=False), (
-            f"{committed} is stale: run `python -m service.grpc_codegen`")
+            f"{committed} is stale: run `python -m service.grpc.codegen`")

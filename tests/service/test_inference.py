@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from service.inference import Track
-from service.stateless_goals import SceneHistoryError, goal_estimates
+from service.core.scenes_in import Track
+from service.core.stateless_goals import SceneHistoryError, goal_estimates
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalTracker
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from service.api.app import create_app
+from service.core.settings import Settings
 from sfmgnet.contract import PREDICTED_FORCES
 from sfmgnet.engine import Engine
 from tests.service.conftest import SHIPPED, moved

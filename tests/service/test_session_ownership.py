@@ -10,7 +10,7 @@ import httpx
 import pytest
 
 from clients.grpc_client import GrpcPredictorClient
-from service.auth import owner_of
+from service.core.auth import owner_of
 from tests.service.conftest import free_port, moved, start_server
 from tests.service.test_redis_store import require_redis, start_redis
 

@@ -9,8 +9,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from service import inference
-from service.inference import SceneModes, Track
+from service.core import scenes_in as inference
+from service.core.scenes_in import SceneModes, Track
 from service.schemas import SceneFields
 from sfmgnet.engine import SceneInput, ScenePrediction
 from sfmgnet.goals.modes import GoalModes, ModeCalibration

@@ -13,7 +13,7 @@ import hashlib
 import hmac
 from collections.abc import Sequence
 
-from service.problems import Problem
+from service.api.problems import Problem
 
 #: Hex digits of the key's SHA-256 kept as its owner identity (128 bits).
 OWNER_DIGEST_HEX = 32

@@ -1,4 +1,4 @@
-"""Sessions in Redis, shared by several server processes (the :class:`~service.session_store.
+"""Sessions in Redis, shared by several server processes (the :class:`~service.core.sessions.
 SessionStore` interface).
 
 A session is one Redis hash at ``sfmgnet:session:<owner>:<session id>`` (the owner is a digest
@@ -18,8 +18,8 @@ from typing import Any
 import redis.asyncio as redis
 from redis.exceptions import RedisError
 
+from service.core.sessions import Session, StoreUnavailableError, no_lock
 from service.schemas import ObstaclesIn
-from service.session_store import Session, StoreUnavailableError, no_lock
 from sfmgnet.goals.tracker import GoalTracker, state_to_json
 
 _PREFIX = "sfmgnet:session:"

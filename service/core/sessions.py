@@ -14,7 +14,7 @@ Every store gives the same four calls, so nothing above it branches on which sto
 :func:`apply_snapshot` is the one retry loop on a lost compare-and-set. In memory a
 per-session lock (``locked``) serialises the snapshots of one session, so the set never loses;
 in Redis several processes share sessions and the loser reloads and applies its snapshot to
-the newer state (service/redis_store.py).
+the newer state (service/core/redis_store.py).
 """
 
 from __future__ import annotations

@@ -1,7 +1,6 @@
 """The FastAPI application, assembled: settings, the data plane, routers, middleware, error
 handlers and the lifespan that loads the model (and starts gRPC). What each part does lives in
-its own module: service/prediction_service.py (the work), service/routes/ (REST),
-service/grpc_server.py (gRPC), service/middleware.py, service/metrics.py, service/auth.py."""
+its own module: service/core/ (the work), service/api/routes/ (REST), service/grpc/ (gRPC)."""
 
 from __future__ import annotations
 
@@ -16,12 +15,8 @@ from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import sfmgnet
-from service.allocator import raise_malloc_thresholds
-from service.auth import ApiKeys
-from service.metrics import ServiceMetrics
-from service.middleware import BodyLimit, RequestMetrics
-from service.prediction_service import PredictionService
-from service.problems import (
+from service.api.middleware import BodyLimit, RequestMetrics
+from service.api.problems import (
     Problem,
     add_problem_schemas,
     handle_http,
@@ -29,10 +24,14 @@ from service.problems import (
     handle_unexpected,
     handle_validation,
 )
-from service.redis_store import RedisSessionStore
-from service.routes import operations, prediction, sessions, viewer
-from service.session_store import MemorySessionStore, SessionStore
-from service.settings import Settings
+from service.api.routes import operations, prediction, sessions, viewer
+from service.core.allocator import raise_malloc_thresholds
+from service.core.auth import ApiKeys
+from service.core.dataplane import PredictionService
+from service.core.metrics import ServiceMetrics
+from service.core.redis_store import RedisSessionStore
+from service.core.sessions import MemorySessionStore, SessionStore
+from service.core.settings import Settings
 from sfmgnet.cpus import allowed_cpus, set_thread_cpus
 from sfmgnet.engine import Engine
 
@@ -91,7 +90,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         grpc_server = None
         try:
             if settings.grpc_port is not None:
-                from service.grpc_server import start_grpc
+                from service.grpc.server import start_grpc
 
                 grpc_server = await start_grpc(service, api_keys, settings.grpc_host,
                                                settings.grpc_port)

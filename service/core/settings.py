@@ -1,7 +1,7 @@
 """Service settings: each default written once here; then the environment (``SFMGNET_*``),
 then arguments (``sfmgnet serve``'s flags), each checked here.
 
-``Settings()`` reads the environment (``uvicorn --factory service.app:app_from_env`` and every
+``Settings()`` reads the environment (``uvicorn --factory service.api.app:app_from_env`` and every
 worker of ``sfmgnet serve --workers N`` do); ``Settings(model_path=..., ...)`` overrides it.
 An invalid value is a ``pydantic.ValidationError`` naming the setting and the reason.
 """
@@ -14,7 +14,7 @@ from typing import Annotated, Any
 from pydantic import AliasChoices, Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-from service.allocator import MAX_MMAP_THRESHOLD_MIB
+from service.core.allocator import MAX_MMAP_THRESHOLD_MIB
 from sfmgnet.cpus import allowed_cpus
 
 #: Session stores besides "memory": Redis URLs.
@@ -76,7 +76,7 @@ class Settings(BaseSettings):
             with several workers only 'auto' or 'none' (then none pins: they would share it).
         malloc_mmap_threshold_mib: glibc's mmap threshold, with its trim threshold twice it,
             set when the app starts unless the environment already tunes malloc
-            (service/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
+            (service/core/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
     """
 
     model_config = SettingsConfigDict(env_prefix="SFMGNET_", frozen=True, extra="ignore")

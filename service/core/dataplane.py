@@ -1,11 +1,11 @@
-"""The service's data plane, transport-neutral: what REST (service/routes/) and gRPC
-(service/grpc_server.py) both call.
+"""The service's data plane, transport-neutral: what REST (service/api/routes/) and gRPC
+(service/grpc/server.py) both call.
 
 :class:`PredictionService` owns the engine, the batcher that shares engine calls between
 requests, the session store and the goal settings. Its calls take validated request models
 (service/schemas.py) and the caller's identity (``owner``), and return response bodies in the
-REST shape; a refusal is a :class:`~service.problems.Problem` (status, kind, fields, message),
-never an HTTP or gRPC response. The arranging of data is :mod:`service.inference`; the
+REST shape; a refusal is a :class:`~service.api.problems.Problem` (status, kind, fields, message),
+never an HTTP or gRPC response. The arranging of data is :mod:`service.core.scenes_in`; the
 prediction is :mod:`sfmgnet.engine`: nothing here computes physics.
 """
 
@@ -18,12 +18,23 @@ from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
-from service import inference
-from service.batch_scores import batch_metrics, score_agent
-from service.batcher import EngineBatcher
-from service.inference import SceneRequest, Track, tracks_from
-from service.problems import Problem, invalid, too_many_agents
-from service.scene_variants import SceneVariants, answer, plan_ids, scene_variants
+from service.api.problems import Problem, invalid, too_many_agents
+from service.core import scenes_in as inference
+from service.core.batch_scores import batch_metrics, score_agent
+from service.core.engine_scheduler import EngineBatcher
+from service.core.scenes_in import SceneRequest, Track, tracks_from
+from service.core.session_events import SessionEvents, viewer_frame
+from service.core.session_rules import refusal, session_not_found, session_state
+from service.core.sessions import (
+    Session,
+    SessionBusyError,
+    SessionStore,
+    StoreUnavailableError,
+    apply_snapshot,
+    new_session,
+)
+from service.core.stateless_goals import SceneHistoryError, goal_estimates
+from service.core.variants import SceneVariants, answer, plan_ids, scene_variants
 from service.schemas import (
     BatchRequest,
     ModelInfo,
@@ -32,17 +43,6 @@ from service.schemas import (
     SessionState,
     SnapshotRequest,
 )
-from service.session_events import SessionEvents, viewer_frame
-from service.session_rules import refusal, session_not_found, session_state
-from service.session_store import (
-    Session,
-    SessionBusyError,
-    SessionStore,
-    StoreUnavailableError,
-    apply_snapshot,
-    new_session,
-)
-from service.stateless_goals import SceneHistoryError, goal_estimates
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, ScenePrediction
@@ -51,7 +51,7 @@ logger = logging.getLogger("service")
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
 EngineCallHook = Callable[[float, int, int], None]
 History = list[tuple[float, float, float]]  # [t [s], x [m], y [m]] rows
-#: A scene's response agents and candidates (:func:`service.scene_variants.answer`).
+#: A scene's response agents and candidates (:func:`service.core.variants.answer`).
 Answer = tuple[list[dict[str, Any]], list[dict[str, Any]] | None]
 
 
@@ -71,7 +71,7 @@ class PredictionService:
         self.goal_config = goal_config or GoalConfig()
         self.loaded: Engine | None = engine
         self.on_engine_call = on_engine_call
-        #: The engine worker's CPU set, when pinned (``service.app``'s lifespan sets it).
+        #: The engine worker's CPU set, when pinned (``service.api.app``'s lifespan sets it).
         self.engine_cpus: frozenset[int] | None = None
         self._batcher: EngineBatcher | None = None
         #: Who watches which session (the viewer's server-sent events).
@@ -262,7 +262,8 @@ class PredictionService:
     def estimates_of(self, bodies: Sequence[PredictRequest], tracks: list[list[Track]],
                      field_of: Callable[[int], str]) -> list[Any]:
         """The goal estimates of the scenes' histories (one tracker for all, see
-        :func:`service.stateless_goals.goal_estimates`); ``field_of(i)`` names scene i's agents."""
+        :func:`service.core.stateless_goals.goal_estimates`); ``field_of(i)`` names scene i's
+        agents."""
         try:
             return goal_estimates(
                 [(t, b.destinations) for t, b in zip(tracks, bodies, strict=True)],
@@ -275,7 +276,7 @@ class PredictionService:
                                     field_of: Callable[[int], str], engine: Engine
                                     ) -> list[Answer]:
         """Each stateless scene's answer (agents and candidates,
-        :func:`service.scene_variants.answer`), goals estimated from the histories: one
+        :func:`service.core.variants.answer`), goals estimated from the histories: one
         engine call per module mask for every scene's variants, running while the tracker
         goes through the histories unless the graph reads IMM goals or a scene asks for modes
         (whose goals are the IMM's)."""
@@ -332,7 +333,7 @@ class PredictionService:
                     ) -> asyncio.Future[list[ScenePrediction]]:
         """The future of the engine's predictions of ``scenes``, queued now on the batcher:
         off the event loop, sharing one call with whatever other requests are waiting
-        (service/batcher.py), while the caller goes on with other work."""
+        (service/core/engine_scheduler.py), while the caller goes on with other work."""
         if self._batcher is None or self._batcher.engine is not engine:
             self._batcher = EngineBatcher(engine, on_call=self.on_engine_call,
                                           cpus=self.engine_cpus)

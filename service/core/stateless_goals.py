@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from service.inference import Track
+from service.core.scenes_in import Track
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalEstimate, GoalTracker
 

@@ -1,5 +1,5 @@
-"""Generate the gRPC code from service/proto (committed under service/grpc_gen; a test checks
-it is fresh). Run: .venv/bin/python -m service.grpc_codegen"""
+"""Generate the gRPC code from service/grpc/proto (committed under service/grpc/gen; a test checks
+it is fresh). Run: .venv/bin/python -m service.grpc.codegen"""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ from pathlib import Path
 
 PROTO_ROOT = Path(__file__).parent / "proto"
 PROTO = "sfmgnet/v1/predictor.proto"
-OUT = Path(__file__).parent / "grpc_gen"
+OUT = Path(__file__).parent / "gen"
 # protoc writes imports relative to the proto root ("from sfmgnet.v1 import ..."), which would
-# be this project's sfmgnet package: point them into service.grpc_gen instead.
+# be this project's sfmgnet package: point them into service.grpc.gen instead.
 _IMPORT = "from sfmgnet.v1 import predictor_pb2"
-_FIXED = "from service.grpc_gen.sfmgnet.v1 import predictor_pb2"
+_FIXED = "from service.grpc.gen.sfmgnet.v1 import predictor_pb2"
 
 
 def generate(out: Path = OUT) -> list[Path]:

@@ -7,7 +7,7 @@ import time
 from prometheus_client import Counter, Histogram
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.problems import Problem, problem_response
+from service.api.problems import Problem, problem_response
 
 #: Methods whose body is read and counted against the limit.
 BODY_METHODS = ("POST", "PUT", "PATCH")
@@ -59,7 +59,7 @@ class RequestMetrics:
 class BodyLimit:
     """Refuse bodies over ``limit`` bytes with 413 before any route reads them (pure ASGI, so a
     chunked body is counted as it streams). The media type is the route's to check
-    (service/routes/encoding.py): only a route knows whether it takes a body."""
+    (service/api/encoding.py): only a route knows whether it takes a body."""
 
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit

@@ -9,12 +9,12 @@ from fastapi import APIRouter, Body, Response
 from fastapi import Path as PathParam
 from fastapi.responses import StreamingResponse
 
-from service.deps import Owner, Service
-from service.problems import Problem, problem_responses
-from service.routes.encoding import OrjsonRoute, json_body
-from service.routes.examples import example
+from service.api.deps import Owner, Service
+from service.api.encoding import OrjsonRoute, json_body
+from service.api.problems import Problem, problem_responses
+from service.api.routes.examples import example
+from service.core.session_events import TooManyWatchersError
 from service.schemas import PredictionResponse, SessionState, SnapshotRequest
-from service.session_events import TooManyWatchersError
 
 SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
 SessionId = Annotated[str, PathParam(pattern=SESSION_ID_PATTERN,

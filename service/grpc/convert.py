@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
 
 
 # ---------------------------------------------------------------- proto -> REST shape

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from service import inference
-from service.problems import Problem, invalid
+from service.api.problems import Problem, invalid
+from service.core import scenes_in as inference
+from service.core.sessions import Session
 from service.schemas import MAX_SPEED_MPS, SessionState, SnapshotRequest, TrackState
-from service.session_store import Session
 
 
 def session_state(session: Session) -> SessionState:

@@ -10,7 +10,7 @@ from importlib import resources
 
 from fastapi import APIRouter, Response
 
-from service.routes.sessions import SessionId
+from service.api.routes.sessions import SessionId
 
 router = APIRouter(prefix="/viewer", tags=["viewer"], include_in_schema=False)
 

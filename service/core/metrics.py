@@ -15,7 +15,7 @@ from prometheus_client import (
 )
 from prometheus_client.core import CounterMetricFamily
 
-from service.session_store import SessionStore
+from service.core.sessions import SessionStore
 
 __all__ = ["CONTENT_TYPE_LATEST", "ServiceMetrics"]
 

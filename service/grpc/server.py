@@ -1,8 +1,8 @@
 """gRPC front of the service: package ``sfmgnet.v1``, with standard health checking and
 reflection, served from the same process and event loop as REST.
 
-Every RPC calls the same :class:`~service.prediction_service.PredictionService` as its REST
-route, on the same request models (converted by service/grpc_convert.py), so both transports
+Every RPC calls the same :class:`~service.core.dataplane.PredictionService` as its REST
+route, on the same request models (converted by service/grpc/convert.py), so both transports
 share one engine, one session store and one set of rules. A refusal keeps its REST message;
 its status code comes from the problem's kind (``GRPC_CODES``), or from its HTTP status for
 kinds without one of their own.
@@ -18,8 +18,10 @@ from grpc_health.v1 import health, health_pb2, health_pb2_grpc
 from grpc_reflection.v1alpha import reflection
 from pydantic import BaseModel, ValidationError
 
-from service.auth import ApiKeys
-from service.grpc_convert import (
+from service.api.problems import Problem, validation_problem
+from service.core.auth import ApiKeys
+from service.core.dataplane import PredictionService
+from service.grpc.convert import (
     batch_json,
     batch_proto,
     predict_json,
@@ -27,10 +29,8 @@ from service.grpc_convert import (
     session_proto,
     snapshot_json,
 )
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2 as pb
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
-from service.prediction_service import PredictionService
-from service.problems import Problem, validation_problem
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
 from service.schemas import BatchRequest, PredictRequest, SnapshotRequest
 
 Context = grpc.aio.ServicerContext

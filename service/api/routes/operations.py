@@ -8,10 +8,10 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import PlainTextResponse
 
-from service.deps import AUTHORIZED, Service
-from service.metrics import CONTENT_TYPE_LATEST, ServiceMetrics
-from service.problems import Problem, problem_response, problem_responses
-from service.routes.encoding import OrjsonRoute
+from service.api.deps import AUTHORIZED, Service
+from service.api.encoding import OrjsonRoute
+from service.api.problems import Problem, problem_response, problem_responses
+from service.core.metrics import CONTENT_TYPE_LATEST, ServiceMetrics
 
 router = APIRouter(route_class=OrjsonRoute)
 

@@ -6,10 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Response
 
-from service.deps import AUTHORIZED, Service
-from service.problems import problem_responses
-from service.routes.encoding import OrjsonRoute, json_body
-from service.routes.examples import example
+from service.api.deps import AUTHORIZED, Service
+from service.api.encoding import OrjsonRoute, json_body
+from service.api.problems import problem_responses
+from service.api.routes.examples import example
 from service.schemas import BatchRequest, BatchResponse, PredictionResponse, PredictRequest
 
 router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,

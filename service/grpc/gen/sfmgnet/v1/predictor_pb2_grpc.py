@@ -3,7 +3,7 @@
 import grpc
 import warnings
 
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2 as sfmgnet_dot_v1_dot_predictor__pb2
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as sfmgnet_dot_v1_dot_predictor__pb2
 
 GRPC_GENERATED_VERSION = '1.86.0'
 GRPC_VERSION = grpc.__version__

@@ -17,7 +17,7 @@ from collections import defaultdict
 from collections.abc import AsyncIterator
 from typing import Any
 
-from service.inference import json_bytes
+from service.core.scenes_in import json_bytes
 from service.schemas import SnapshotRequest
 
 #: Frames a watcher may fall behind by before its oldest are dropped.

@@ -6,8 +6,8 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from service.auth import ApiKeys
-from service.prediction_service import PredictionService
+from service.core.auth import ApiKeys
+from service.core.dataplane import PredictionService
 
 # Both are ``async def`` although they await nothing: FastAPI runs a plain ``def`` dependency
 # in its thread pool, two thread hops per request (0.4 ms of a 20-agent snapshot, measured).
@@ -18,7 +18,7 @@ async def prediction_service(request: Request) -> PredictionService:
 
 
 async def caller(request: Request) -> str:
-    """The caller's owner identity (service/auth.py); 401 without a valid key."""
+    """The caller's owner identity (service/core/auth.py); 401 without a valid key."""
     keys: ApiKeys = request.app.state.api_keys
     return keys.owner(request.headers.get("authorization"))
 

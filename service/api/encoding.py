@@ -10,8 +10,8 @@ import orjson
 from fastapi import Request, Response
 from fastapi.routing import APIRoute
 
-from service import inference
-from service.problems import Problem
+from service.api.problems import Problem
+from service.core import scenes_in as inference
 
 
 class _OrjsonRequest(Request):
@@ -54,7 +54,7 @@ class OrjsonRoute(APIRoute):
 
 
 def json_body(body: dict[str, Any]) -> Response:
-    """A response body built as a dict (see :func:`service.inference.agents_out`) as JSON.
+    """A response body built as a dict (see :func:`service.core.scenes_in.agents_out`) as JSON.
 
     Returning pydantic models let FastAPI dump them to Python objects, validate them again and
     encode them with the stdlib json: 7 ms of a 20-agent snapshot and most of a batch. The
