@@ -105,79 +105,157 @@ paths:
               schema:
                 $ref: '#/components/schemas/PredictionResponse'
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '409':
-          description: The snapshot does not follow the session (frame, time, destinations)
+          description: 'Frame mismatch: The snapshot''s frame_id is not the session''s;
+            Stale snapshot: The snapshot''s timestamp is not after the session''s
+            last; Destinations changed: The snapshot''s destinations are not the session''s'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/stale-snapshot
-                title: Stale snapshot
-                status: 409
-                detail: timestamp 12.0 is not after the session's last 12.4
-                instance: /v1/...
+              examples:
+                frame-mismatch:
+                  summary: Frame mismatch
+                  value:
+                    type: https://sfmgnet.invalid/problems/frame-mismatch
+                    title: Frame mismatch
+                    status: 409
+                    detail: 'frame_id ''map'': this session is in frame ''eth_world'''
+                    instance: /v1/...
+                stale-snapshot:
+                  summary: Stale snapshot
+                  value:
+                    type: https://sfmgnet.invalid/problems/stale-snapshot
+                    title: Stale snapshot
+                    status: 409
+                    detail: timestamp 12.0 is not after the session's last 12.4
+                    instance: /v1/...
+                destinations-changed:
+                  summary: Destinations changed
+                  value:
+                    type: https://sfmgnet.invalid/problems/destinations-changed
+                    title: Destinations changed
+                    status: 409
+                    detail: a session's destinations are fixed by its first snapshot;
+                      start a new session
+                    instance: /v1/...
         '413':
-          description: Body over the size limit
+          description: 'Request too large: Body over the size limit; Over the work
+            budget: More engine work than one request may ask for: agents × (1 + modes
+            + candidates), summed over the scenes'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/request-too-large
-                title: Request too large
-                status: 413
-                detail: body over the limit of 4194304 bytes
-                instance: /v1/...
+              examples:
+                request-too-large:
+                  summary: Request too large
+                  value:
+                    type: https://sfmgnet.invalid/problems/request-too-large
+                    title: Request too large
+                    status: 413
+                    detail: body over the limit of 4194304 bytes
+                    instance: /v1/...
+                over-work-budget:
+                  summary: Over the work budget
+                  value:
+                    type: https://sfmgnet.invalid/problems/over-work-budget
+                    title: Over the work budget
+                    status: 413
+                    detail: 'scenes: 20480 agent-futures (agents × (1 + modes + candidates)
+                      over the scenes), the limit is 8192 (max_request_work)'
+                    instance: /v1/...
         '415':
-          description: POST body not declared application/json
+          description: 'Unsupported media type: POST body not declared application/json'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unsupported-media-type
-                title: Unsupported media type
-                status: 415
-                detail: content-type must be application/json, got text/plain
-                instance: /v1/...
+              examples:
+                unsupported-media-type:
+                  summary: Unsupported media type
+                  value:
+                    type: https://sfmgnet.invalid/problems/unsupported-media-type
+                    title: Unsupported media type
+                    status: 415
+                    detail: content-type must be application/json, got text/plain
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body''); Over a limit: More of something
+            than the service takes (agents, history points, destinations, obstacles):
+            the field, the count and the limit (GET /v1/model lists the limits)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
+                limit-exceeded:
+                  summary: Over a limit
+                  value:
+                    type: https://sfmgnet.invalid/problems/limit-exceeded
+                    title: Over a limit
+                    status: 422
+                    detail: 'agents[0].history: 5000 points, the limit is 1000 (max_history_points)'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Not ready: The model is still loading, or the session store
+            does not answer; Session store unavailable: The shared session store did
+            not answer; nothing changed; Session busy: Other writers kept changing
+            the session'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                not-ready:
+                  summary: Not ready
+                  value:
+                    type: https://sfmgnet.invalid/problems/not-ready
+                    title: Not ready
+                    status: 503
+                    detail: the model is still loading
+                    instance: /v1/...
+                session-store-unavailable:
+                  summary: Session store unavailable
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-store-unavailable
+                    title: Session store unavailable
+                    status: 503
+                    detail: the shared session store did not answer; nothing was changed,
+                      retry later
+                    instance: /v1/...
+                session-busy:
+                  summary: Session busy
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-busy
+                    title: Session busy
+                    status: 503
+                    detail: session 'lobby' changed under 8 attempts in a row; retry
+                    instance: /v1/...
   /v1/sessions/{session_id}:
     get:
       tags:
@@ -202,55 +280,70 @@ paths:
               schema:
                 $ref: '#/components/schemas/SessionState'
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '404':
-          description: No such session for this API key (it may have expired)
+          description: 'Session not found: No such session for this API key (it may
+            have expired)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/session-not-found
-                title: Session not found
-                status: 404
-                detail: no session 'lobby' (it may have expired)
-                instance: /v1/...
+              examples:
+                session-not-found:
+                  summary: Session not found
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-not-found
+                    title: Session not found
+                    status: 404
+                    detail: no session 'lobby' (it may have expired)
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body'')'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Session store unavailable: The shared session store did not
+            answer; nothing changed'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                session-store-unavailable:
+                  summary: Session store unavailable
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-store-unavailable
+                    title: Session store unavailable
+                    status: 503
+                    detail: the shared session store did not answer; nothing was changed,
+                      retry later
+                    instance: /v1/...
     delete:
       tags:
       - sessions
@@ -270,55 +363,70 @@ paths:
         '204':
           description: Successful Response
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '404':
-          description: No such session for this API key (it may have expired)
+          description: 'Session not found: No such session for this API key (it may
+            have expired)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/session-not-found
-                title: Session not found
-                status: 404
-                detail: no session 'lobby' (it may have expired)
-                instance: /v1/...
+              examples:
+                session-not-found:
+                  summary: Session not found
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-not-found
+                    title: Session not found
+                    status: 404
+                    detail: no session 'lobby' (it may have expired)
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body'')'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Session store unavailable: The shared session store did not
+            answer; nothing changed'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                session-store-unavailable:
+                  summary: Session store unavailable
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-store-unavailable
+                    title: Session store unavailable
+                    status: 503
+                    detail: the shared session store did not answer; nothing was changed,
+                      retry later
+                    instance: /v1/...
   /v1/sessions/{session_id}/events:
     get:
       tags:
@@ -345,43 +453,79 @@ paths:
               schema:
                 type: string
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
+        '404':
+          description: 'Session not found: No such session for this API key (it may
+            have expired)'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              examples:
+                session-not-found:
+                  summary: Session not found
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-not-found
+                    title: Session not found
+                    status: 404
+                    detail: no session 'lobby' (it may have expired)
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body'')'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Session store unavailable: The shared session store did not
+            answer; nothing changed; Event streams full: The server serves as many
+            event streams as it may'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                session-store-unavailable:
+                  summary: Session store unavailable
+                  value:
+                    type: https://sfmgnet.invalid/problems/session-store-unavailable
+                    title: Session store unavailable
+                    status: 503
+                    detail: the shared session store did not answer; nothing was changed,
+                      retry later
+                    instance: /v1/...
+                event-streams-full:
+                  summary: Event streams full
+                  value:
+                    type: https://sfmgnet.invalid/problems/event-streams-full
+                    title: Event streams full
+                    status: 503
+                    detail: the server already serves 256 event streams (max_event_streams)
+                    instance: /v1/...
   /v1/predict:
     post:
       tags:
@@ -614,67 +758,104 @@ paths:
               schema:
                 $ref: '#/components/schemas/PredictionResponse'
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '413':
-          description: Body over the size limit
+          description: 'Request too large: Body over the size limit; Over the work
+            budget: More engine work than one request may ask for: agents × (1 + modes
+            + candidates), summed over the scenes'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/request-too-large
-                title: Request too large
-                status: 413
-                detail: body over the limit of 4194304 bytes
-                instance: /v1/...
+              examples:
+                request-too-large:
+                  summary: Request too large
+                  value:
+                    type: https://sfmgnet.invalid/problems/request-too-large
+                    title: Request too large
+                    status: 413
+                    detail: body over the limit of 4194304 bytes
+                    instance: /v1/...
+                over-work-budget:
+                  summary: Over the work budget
+                  value:
+                    type: https://sfmgnet.invalid/problems/over-work-budget
+                    title: Over the work budget
+                    status: 413
+                    detail: 'scenes: 20480 agent-futures (agents × (1 + modes + candidates)
+                      over the scenes), the limit is 8192 (max_request_work)'
+                    instance: /v1/...
         '415':
-          description: POST body not declared application/json
+          description: 'Unsupported media type: POST body not declared application/json'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unsupported-media-type
-                title: Unsupported media type
-                status: 415
-                detail: content-type must be application/json, got text/plain
-                instance: /v1/...
+              examples:
+                unsupported-media-type:
+                  summary: Unsupported media type
+                  value:
+                    type: https://sfmgnet.invalid/problems/unsupported-media-type
+                    title: Unsupported media type
+                    status: 415
+                    detail: content-type must be application/json, got text/plain
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body''); Over a limit: More of something
+            than the service takes (agents, history points, destinations, obstacles):
+            the field, the count and the limit (GET /v1/model lists the limits)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
+                limit-exceeded:
+                  summary: Over a limit
+                  value:
+                    type: https://sfmgnet.invalid/problems/limit-exceeded
+                    title: Over a limit
+                    status: 422
+                    detail: 'agents[0].history: 5000 points, the limit is 1000 (max_history_points)'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Not ready: The model is still loading, or the session store
+            does not answer'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                not-ready:
+                  summary: Not ready
+                  value:
+                    type: https://sfmgnet.invalid/problems/not-ready
+                    title: Not ready
+                    status: 503
+                    detail: the model is still loading
+                    instance: /v1/...
   /v1/batch:
     post:
       tags:
@@ -695,67 +876,104 @@ paths:
               schema:
                 $ref: '#/components/schemas/BatchResponse'
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '413':
-          description: Body over the size limit
+          description: 'Request too large: Body over the size limit; Over the work
+            budget: More engine work than one request may ask for: agents × (1 + modes
+            + candidates), summed over the scenes'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/request-too-large
-                title: Request too large
-                status: 413
-                detail: body over the limit of 4194304 bytes
-                instance: /v1/...
+              examples:
+                request-too-large:
+                  summary: Request too large
+                  value:
+                    type: https://sfmgnet.invalid/problems/request-too-large
+                    title: Request too large
+                    status: 413
+                    detail: body over the limit of 4194304 bytes
+                    instance: /v1/...
+                over-work-budget:
+                  summary: Over the work budget
+                  value:
+                    type: https://sfmgnet.invalid/problems/over-work-budget
+                    title: Over the work budget
+                    status: 413
+                    detail: 'scenes: 20480 agent-futures (agents × (1 + modes + candidates)
+                      over the scenes), the limit is 8192 (max_request_work)'
+                    instance: /v1/...
         '415':
-          description: POST body not declared application/json
+          description: 'Unsupported media type: POST body not declared application/json'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unsupported-media-type
-                title: Unsupported media type
-                status: 415
-                detail: content-type must be application/json, got text/plain
-                instance: /v1/...
+              examples:
+                unsupported-media-type:
+                  summary: Unsupported media type
+                  value:
+                    type: https://sfmgnet.invalid/problems/unsupported-media-type
+                    title: Unsupported media type
+                    status: 415
+                    detail: content-type must be application/json, got text/plain
+                    instance: /v1/...
         '422':
-          description: 'Invalid input: each field named, with the reason (malformed
-            JSON: field ''body'')'
+          description: 'Invalid request: Invalid input: each field named with the
+            reason (malformed JSON: the field ''body''); Over a limit: More of something
+            than the service takes (agents, history points, destinations, obstacles):
+            the field, the count and the limit (GET /v1/model lists the limits)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/invalid-request
-                title: Invalid request
-                status: 422
-                detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last seen,
-                  more than 15.0 m/s'
-                instance: /v1/...
+              examples:
+                invalid-request:
+                  summary: Invalid request
+                  value:
+                    type: https://sfmgnet.invalid/problems/invalid-request
+                    title: Invalid request
+                    status: 422
+                    detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
+                      seen, more than 15.0 m/s'
+                    instance: /v1/...
+                limit-exceeded:
+                  summary: Over a limit
+                  value:
+                    type: https://sfmgnet.invalid/problems/limit-exceeded
+                    title: Over a limit
+                    status: 422
+                    detail: 'agents[0].history: 5000 points, the limit is 1000 (max_history_points)'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Not ready: The model is still loading, or the session store
+            does not answer'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                not-ready:
+                  summary: Not ready
+                  value:
+                    type: https://sfmgnet.invalid/problems/not-ready
+                    title: Not ready
+                    status: 503
+                    detail: the model is still loading
+                    instance: /v1/...
   /v1/model:
     get:
       tags:
@@ -772,29 +990,36 @@ paths:
                 type: object
                 title: Response Get Model V1 Model Get
         '401':
-          description: No valid API key (only when keys are configured)
+          description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/unauthorized
-                title: Unauthorized
-                status: 401
-                detail: 'a valid ''Authorization: Bearer <key>'' header is required'
-                instance: /v1/...
+              examples:
+                unauthorized:
+                  summary: Unauthorized
+                  value:
+                    type: https://sfmgnet.invalid/problems/unauthorized
+                    title: Unauthorized
+                    status: 401
+                    detail: 'a valid ''Authorization: Bearer <key>'' header is required'
+                    instance: /v1/...
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Not ready: The model is still loading, or the session store
+            does not answer'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                not-ready:
+                  summary: Not ready
+                  value:
+                    type: https://sfmgnet.invalid/problems/not-ready
+                    title: Not ready
+                    status: 503
+                    detail: the model is still loading
+                    instance: /v1/...
   /healthz:
     get:
       tags:
@@ -824,17 +1049,21 @@ paths:
             application/json:
               schema: {}
         '503':
-          description: 'Model loading, session store down or session busy: retry (Retry-After)'
+          description: 'Not ready: The model is still loading, or the session store
+            does not answer'
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/ProblemDetails'
-              example:
-                type: https://sfmgnet.invalid/problems/not-ready
-                title: Not ready
-                status: 503
-                detail: the model is still loading
-                instance: /v1/...
+              examples:
+                not-ready:
+                  summary: Not ready
+                  value:
+                    type: https://sfmgnet.invalid/problems/not-ready
+                    title: Not ready
+                    status: 503
+                    detail: the model is still loading
+                    instance: /v1/...
   /metrics:
     get:
       tags:

@@ -119,6 +119,44 @@ def test_routes_compute_no_physics():
             path, third_party)
 
 
+def test_the_service_core_imports_no_transport_and_grpc_no_rest():
+    """service.core is what both transports call: it imports neither; gRPC imports nothing of
+    REST; REST imports gRPC only where the app starts it (service/api/app.py)."""
+    found = modules()
+    known = set(found)
+    allowed = {"service.core": (), "service.grpc": ("service.api",),
+               "service.api": ("service.grpc",)}
+    offences = []
+    for module, path in found.items():
+        layer = next((name for name in allowed if module.startswith(name)), None)
+        if layer is None:
+            continue
+        forbidden = ("service.api", "service.grpc") if layer == "service.core" else allowed[layer]
+        for target, line in imports(module, path, known):
+            if target.startswith(forbidden) and not (
+                    module == "service.api.app" and target == "service.grpc.server"):
+                offences.append(f"{path}:{line} imports {target}")
+    assert not offences, offences
+
+
+def test_only_the_error_catalogue_names_status_codes():
+    """An error's HTTP status and gRPC code are chosen in service/core/errors.py alone: no
+    other module of the service names a ``grpc.StatusCode`` member or answers a literal 4xx or
+    5xx status."""
+    offences = []
+    for module, path in modules().items():
+        if not module.startswith("service") or module == "service.core.errors":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute)
+                    and node.value.attr == "StatusCode"):
+                offences.append(f"{path}:{node.lineno} StatusCode.{node.attr}")
+            if isinstance(node, ast.keyword) and node.arg == "status_code" and isinstance(
+                    node.value, ast.Constant) and int(node.value.value) >= 400:
+                offences.append(f"{path}:{node.value.lineno} status_code={node.value.value}")
+    assert not offences, offences
+
+
 def test_no_import_cycle_anywhere():
     edges = graph()
     index: dict[str, int] = {}

@@ -17,10 +17,9 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 import sfmgnet
 from service.api.middleware import BodyLimit, RequestMetrics
 from service.api.problems import (
-    Problem,
     add_problem_schemas,
     handle_http,
-    handle_problem,
+    handle_service_error,
     handle_unexpected,
     handle_validation,
 )
@@ -28,6 +27,7 @@ from service.api.routes import operations, prediction, sessions, viewer
 from service.core.allocator import raise_malloc_thresholds
 from service.core.auth import ApiKeys
 from service.core.dataplane import PredictionService
+from service.core.errors import ServiceError
 from service.core.metrics import ServiceMetrics
 from service.core.redis_store import RedisSessionStore
 from service.core.sessions import MemorySessionStore, SessionStore
@@ -110,7 +110,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     app.state.settings = settings
     for router in (sessions.router, prediction.router, operations.router, viewer.router):
         app.include_router(router)
-    app.add_exception_handler(Problem, handle_problem)
+    app.add_exception_handler(ServiceError, handle_service_error)
     app.add_exception_handler(RequestValidationError, handle_validation)
     app.add_exception_handler(StarletteHTTPException, handle_http)
     app.add_exception_handler(Exception, handle_unexpected)

@@ -10,8 +10,8 @@ import orjson
 from fastapi import Request, Response
 from fastapi.routing import APIRoute
 
-from service.api.problems import Problem
 from service.core import scenes_in as inference
+from service.core.errors import UNSUPPORTED_MEDIA_TYPE, ServiceError
 
 
 class _OrjsonRequest(Request):
@@ -46,8 +46,8 @@ class OrjsonRoute(APIRoute):
             if takes_body:
                 media = request.headers.get("content-type", "").split(";")[0].strip().lower()
                 if media != "application/json":
-                    raise Problem(415, "Unsupported media type", "content-type must be "
-                                  f"application/json, got {media or 'none'}")
+                    raise ServiceError(UNSUPPORTED_MEDIA_TYPE, "content-type must be "
+                                       f"application/json, got {media or 'none'}")
             return await handler(_OrjsonRequest(request.scope, request.receive))
 
         return route

@@ -7,7 +7,8 @@ import time
 from prometheus_client import Counter, Histogram
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.api.problems import Problem, problem_response
+from service.api.problems import problem_response
+from service.core.errors import REQUEST_TOO_LARGE, ServiceError
 
 #: Methods whose body is read and counted against the limit.
 BODY_METHODS = ("POST", "PUT", "PATCH")
@@ -99,6 +100,6 @@ class BodyLimit:
         await self.app(scope, replay, send)
 
     async def _too_large(self, scope: Scope, receive: Receive, send: Send, path: str) -> None:
-        await problem_response(Problem(413, "Request too large",
-                                       f"body over the limit of {self.limit} bytes"), path)(
+        await problem_response(ServiceError(REQUEST_TOO_LARGE,
+                                            f"body over the limit of {self.limit} bytes"), path)(
             scope, receive, send)

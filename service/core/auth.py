@@ -13,7 +13,7 @@ import hashlib
 import hmac
 from collections.abc import Sequence
 
-from service.api.problems import Problem
+from service.core.errors import UNAUTHORIZED, ServiceError
 
 #: Hex digits of the key's SHA-256 kept as its owner identity (128 bits).
 OWNER_DIGEST_HEX = 32
@@ -30,15 +30,11 @@ class ApiKeys:
     def __init__(self, keys: Sequence[str]) -> None:
         self._keys = tuple(k.encode() for k in keys)
 
-    @property
-    def enabled(self) -> bool:
-        return bool(self._keys)
-
     def owner(self, authorization: str | None) -> str:
         """The caller's owner identity from its ``Authorization`` value.
 
         Raises:
-            Problem: 401 when keys are configured and the header carries none of them.
+            ServiceError: UNAUTHORIZED when keys are configured and the header carries none of them.
         """
         if not self._keys:
             return ""
@@ -47,6 +43,5 @@ class ApiKeys:
         # Compare with every key, so the time taken does not tell which one nearly matched.
         matches = [hmac.compare_digest(token_bytes, key) for key in self._keys]
         if scheme.lower() != "bearer" or not any(matches):
-            raise Problem(401, "Unauthorized", "a valid 'Authorization: Bearer <key>' header "
-                          "is required", headers={"WWW-Authenticate": "Bearer"})
+            raise ServiceError(UNAUTHORIZED, UNAUTHORIZED.example)
         return owner_of(token.strip())

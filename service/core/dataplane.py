@@ -4,9 +4,10 @@
 :class:`PredictionService` owns the engine, the batcher that shares engine calls between
 requests, the session store and the goal settings. Its calls take validated request models
 (service/schemas.py) and the caller's identity (``owner``), and return response bodies in the
-REST shape; a refusal is a :class:`~service.api.problems.Problem` (status, kind, fields, message),
-never an HTTP or gRPC response. The arranging of data is :mod:`service.core.scenes_in`; the
-prediction is :mod:`sfmgnet.engine`: nothing here computes physics.
+REST shape; a refusal is a :class:`~service.core.errors.ServiceError` of a kind of the error
+catalogue, never an HTTP or gRPC response. The arranging of data is
+:mod:`service.core.scenes_in`; the prediction is :mod:`sfmgnet.engine`: nothing here computes
+physics.
 """
 
 from __future__ import annotations
@@ -18,13 +19,21 @@ from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
-from service.api.problems import Problem, invalid, too_many_agents
 from service.core import scenes_in as inference
 from service.core.batch_scores import batch_metrics, score_agent
 from service.core.engine_scheduler import EngineBatcher
+from service.core.errors import (
+    NOT_READY,
+    SESSION_BUSY,
+    ServiceError,
+    invalid,
+    over_limit,
+    session_not_found,
+    store_unavailable,
+)
 from service.core.scenes_in import SceneRequest, Track, tracks_from
 from service.core.session_events import SessionEvents, viewer_frame
-from service.core.session_rules import refusal, session_not_found, session_state
+from service.core.session_rules import refusal, session_state
 from service.core.sessions import (
     Session,
     SessionBusyError,
@@ -93,7 +102,7 @@ class PredictionService:
     def engine(self) -> Engine:
         """The loaded engine; 503 while it loads."""
         if self.loaded is None:
-            raise Problem(503, "Not ready", "the model is still loading")
+            raise ServiceError(NOT_READY, "the model is still loading")
         return self.loaded
 
     @property
@@ -131,8 +140,7 @@ class PredictionService:
         try:
             answer = await apply_snapshot(self.store, owner, session_id, create, apply)
         except SessionBusyError as error:
-            raise Problem(503, "Session busy", f"{error}; retry",
-                          headers={"Retry-After": "1"}) from error
+            raise ServiceError(SESSION_BUSY, f"{error}; retry") from error
         except StoreUnavailableError as error:
             raise store_unavailable() from error
         if self.events.watched(owner, session_id):  # stored: now the viewer may see it
@@ -327,7 +335,7 @@ class PredictionService:
     # ------------------------------------------------------------------ engine plumbing
     def check_agent_count(self, count: int, field: str) -> None:
         if count > self.max_agents:
-            raise too_many_agents(field, count, self.max_agents)
+            raise over_limit(field, count, "agents", self.max_agents, "max_agents")
 
     def engine_call(self, engine: Engine, scenes: list[Any], mask: tuple[float, ...]
                     ) -> asyncio.Future[list[ScenePrediction]]:
@@ -378,7 +386,3 @@ def sibling(field: str, name: str) -> str:
     parent, dot, _ = field.rpartition(".")
     return f"{parent}{dot}{name}"
 
-
-def store_unavailable() -> Problem:
-    return Problem(503, "Session store unavailable", "the shared session store did not "
-                   "answer; nothing was changed, retry later", headers={"Retry-After": "1"})

@@ -5,8 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from service.api.problems import Problem, invalid
 from service.core import scenes_in as inference
+from service.core.errors import (
+    DESTINATIONS_CHANGED,
+    FRAME_MISMATCH,
+    STALE_SNAPSHOT,
+    invalid,
+    refused,
+)
 from service.core.sessions import Session
 from service.schemas import MAX_SPEED_MPS, SessionState, SnapshotRequest, TrackState
 
@@ -31,20 +37,19 @@ def session_state(session: Session) -> SessionState:
 
 def refusal(session: Session, body: SnapshotRequest) -> tuple[list[str], np.ndarray]:
     """Check ``body`` against the session's state, changing nothing: its agent ids and
-    positions, or a Problem (409 for a snapshot that does not follow the session, 422 for a
-    jump faster than ``MAX_SPEED_MPS``)."""
+    positions, or a ServiceError (a 409 kind for a snapshot that does not follow the session,
+    INVALID_REQUEST for a jump faster than ``MAX_SPEED_MPS``)."""
     if body.frame_id != session.frame_id:
-        raise Problem(409, "Frame mismatch", f"frame_id {body.frame_id!r}: this session is "
-                      f"in frame {session.frame_id!r}",
-                      [{"field": "frame_id", "reason": "differs from the session's"}])
+        raise refused(FRAME_MISMATCH, "frame_id", "differs from the session's",
+                      f"frame_id {body.frame_id!r}: this session is in frame "
+                      f"{session.frame_id!r}")
     if session.last_timestamp is not None and not body.timestamp > session.last_timestamp:
-        raise Problem(409, "Stale snapshot", f"timestamp {body.timestamp} is not after the "
-                      f"session's last {session.last_timestamp}",
-                      [{"field": "timestamp", "reason": "not after the last"}])
+        raise refused(STALE_SNAPSHOT, "timestamp", "not after the last",
+                      f"timestamp {body.timestamp} is not after the session's last "
+                      f"{session.last_timestamp}")
     if body.destinations and tuple(map(tuple, body.destinations)) != session.destinations:
-        raise Problem(409, "Destinations changed", "a session's destinations are fixed by its "
-                      "first snapshot; start a new session",
-                      [{"field": "destinations", "reason": "differ from the session's"}])
+        raise refused(DESTINATIONS_CHANGED, "destinations", "differ from the session's",
+                      DESTINATIONS_CHANGED.example)
     ids = [a.id for a in body.agents]
     positions = np.array([a.position for a in body.agents], dtype=np.float64)
     for i, agent_id in enumerate(ids):
@@ -57,7 +62,3 @@ def refusal(session: Session, body: SnapshotRequest) -> tuple[list[str], np.ndar
                               f"{agent_id!r} was last seen, more than {MAX_SPEED_MPS} m/s")
     return ids, positions
 
-
-def session_not_found(session_id: str) -> Problem:
-    return Problem(404, "Session not found", f"no session {session_id!r} (it may have "
-                   "expired)")

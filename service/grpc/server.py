@@ -4,8 +4,7 @@ reflection, served from the same process and event loop as REST.
 Every RPC calls the same :class:`~service.core.dataplane.PredictionService` as its REST
 route, on the same request models (converted by service/grpc/convert.py), so both transports
 share one engine, one session store and one set of rules. A refusal keeps its REST message;
-its status code comes from the problem's kind (``GRPC_CODES``), or from its HTTP status for
-kinds without one of their own.
+its status code is its kind's in the error catalogue (service/core/errors.py).
 """
 
 from __future__ import annotations
@@ -18,9 +17,9 @@ from grpc_health.v1 import health, health_pb2, health_pb2_grpc
 from grpc_reflection.v1alpha import reflection
 from pydantic import BaseModel, ValidationError
 
-from service.api.problems import Problem, validation_problem
 from service.core.auth import ApiKeys
 from service.core.dataplane import PredictionService
+from service.core.errors import ServiceError, validation_error
 from service.grpc.convert import (
     batch_json,
     batch_proto,
@@ -36,27 +35,19 @@ from service.schemas import BatchRequest, PredictRequest, SnapshotRequest
 Context = grpc.aio.ServicerContext
 Model = TypeVar("Model", bound=BaseModel)
 SERVICE_NAME = pb.DESCRIPTOR.services_by_name["Predictor"].full_name
-#: gRPC status of each problem kind that has its own.
-GRPC_CODES = {"too-many-agents": grpc.StatusCode.RESOURCE_EXHAUSTED,
-              "session-busy": grpc.StatusCode.ABORTED}
-#: gRPC status by HTTP status, for the other kinds.
-_BY_STATUS = {400: grpc.StatusCode.INVALID_ARGUMENT, 422: grpc.StatusCode.INVALID_ARGUMENT,
-              409: grpc.StatusCode.FAILED_PRECONDITION, 404: grpc.StatusCode.NOT_FOUND,
-              413: grpc.StatusCode.RESOURCE_EXHAUSTED, 401: grpc.StatusCode.UNAUTHENTICATED,
-              503: grpc.StatusCode.UNAVAILABLE}
 
 
-def grpc_code(problem: Problem) -> grpc.StatusCode:
-    return GRPC_CODES.get(problem.kind, _BY_STATUS.get(problem.status,
-                                                       grpc.StatusCode.INTERNAL))
+def grpc_code(error: ServiceError) -> grpc.StatusCode:
+    """The status of ``error``: its kind's in the catalogue."""
+    return grpc.StatusCode[error.kind.grpc_code]
 
 
 def validated(model: type[Model], body: dict[str, Any]) -> Model:
-    """``body`` as ``model``, or the 422 Problem REST would answer."""
+    """``body`` as ``model``, or the INVALID_REQUEST error REST would answer."""
     try:
         return model.model_validate(body)
     except ValidationError as error:
-        raise validation_problem(error.errors()) from None
+        raise validation_error(error.errors()) from None
 
 
 Result = TypeVar("Result")
@@ -70,13 +61,13 @@ class PredictorServicer(pb_grpc.PredictorServicer):
 
     async def _answer(self, context: Context, call: Callable[[str], Awaitable[Result]]
                       ) -> Result:
-        """``call(owner)``, with a Problem (authorization included) as the RPC's status."""
+        """``call(owner)``, with a ServiceError (authorization included) as the RPC's status."""
         try:
             owner = self.api_keys.owner(dict(context.invocation_metadata()).get(
                 "authorization"))
             return await call(owner)
-        except Problem as problem:
-            await context.abort(grpc_code(problem), problem.detail)
+        except ServiceError as error:
+            await context.abort(grpc_code(error), error.detail)
             raise  # abort raises; never reached
 
     async def Predict(self, request: pb.PredictRequest, context: Context) -> pb.Prediction:

@@ -194,7 +194,7 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
 
 def test_agent_limit_names_the_field_of_each_route(make_client, predict_body):
     client = make_client(max_agents=3)
-    reason = "9 agents, the limit is 3"
+    reason = "9 agents, the limit is 3 (max_agents)"
     problem = client.post("/v1/predict", json=predict_body).json()
     assert problem["errors"] == [{"field": "agents", "reason": reason}]
     small = dict(predict_body, agents=predict_body["agents"][:3], groups=[])
@@ -209,7 +209,7 @@ def test_limits(make_client, snapshot_body):
     response = client.post("/v1/sessions/s/snapshots", json=snapshot_body)
     assert response.status_code == 422
     assert response.json()["errors"][0] == {"field": "agents",
-                                            "reason": "9 agents, the limit is 3"}
+                                            "reason": "9 agents, the limit is 3 (max_agents)"}
     big = dict(snapshot_body, frame_id="x" * 100, obstacles={"segments": [
         [[i, 0], [i, 1]] for i in range(100)]})
     response = client.post("/v1/sessions/s/snapshots", json=big)

@@ -10,6 +10,7 @@ from service.api.deps import AUTHORIZED, Service
 from service.api.encoding import OrjsonRoute, json_body
 from service.api.problems import problem_responses
 from service.api.routes.examples import example
+from service.core.errors import REFUSALS_OF_SCENES
 from service.schemas import BatchRequest, BatchResponse, PredictionResponse, PredictRequest
 
 router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,
@@ -18,7 +19,7 @@ router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,
 
 @router.post("/predict", response_model=PredictionResponse,
              summary="Stateless: each agent brings its own history",
-             responses=problem_responses(401, 413, 415, 422, 503))
+             responses=problem_responses(*REFUSALS_OF_SCENES))
 async def predict(service: Service, body: Annotated[PredictRequest, Body(openapi_examples={
         "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
                 "value": example("eth_predict.json")}})]) -> Response:
@@ -27,6 +28,6 @@ async def predict(service: Service, body: Annotated[PredictRequest, Body(openapi
 
 @router.post("/batch", response_model=BatchResponse,
              summary="Score many scenes in one batched engine call",
-             responses=problem_responses(401, 413, 415, 422, 503))
+             responses=problem_responses(*REFUSALS_OF_SCENES))
 async def batch(service: Service, body: BatchRequest) -> Response:
     return json_body(await service.batch(body))

@@ -11,8 +11,14 @@ from fastapi.responses import StreamingResponse
 
 from service.api.deps import Owner, Service
 from service.api.encoding import OrjsonRoute, json_body
-from service.api.problems import Problem, problem_responses
+from service.api.problems import problem_responses
 from service.api.routes.examples import example
+from service.core.errors import (
+    REFUSALS_OF_SESSIONS,
+    REFUSALS_OF_SNAPSHOTS,
+    STREAMS_FULL,
+    ServiceError,
+)
 from service.core.session_events import TooManyWatchersError
 from service.schemas import PredictionResponse, SessionState, SnapshotRequest
 
@@ -25,7 +31,7 @@ router = APIRouter(prefix="/v1/sessions", tags=["sessions"], route_class=OrjsonR
 
 @router.post("/{session_id}/snapshots", response_model=PredictionResponse,
              summary="Send one scene snapshot; get every agent's predicted horizon",
-             responses=problem_responses(401, 409, 413, 415, 422, 503))
+             responses=problem_responses(*REFUSALS_OF_SNAPSHOTS))
 async def post_snapshot(session_id: SessionId, service: Service, owner: Owner,
                         body: Annotated[SnapshotRequest, Body(openapi_examples={
                             "eth": {"summary": "a real ETH scene (frame 4769)",
@@ -35,13 +41,13 @@ async def post_snapshot(session_id: SessionId, service: Service, owner: Owner,
 
 @router.get("/{session_id}", response_model=SessionState,
             summary="Tracks, last timestamp and goal hypotheses",
-            responses=problem_responses(401, 404, 422, 503))
+            responses=problem_responses(*REFUSALS_OF_SESSIONS))
 async def get_session(session_id: SessionId, service: Service, owner: Owner) -> SessionState:
     return await service.session_state(owner, session_id)
 
 
 @router.delete("/{session_id}", status_code=204, summary="Forget a session",
-               responses=problem_responses(401, 404, 422, 503))
+               responses=problem_responses(*REFUSALS_OF_SESSIONS))
 async def delete_session(session_id: SessionId, service: Service, owner: Owner) -> Response:
     await service.delete(owner, session_id)
     return Response(status_code=204)
@@ -54,13 +60,12 @@ async def delete_session(session_id: SessionId, service: Service, owner: Owner) 
                              "description": "one `snapshot` event per applied snapshot: "
                              "`observed` positions, `groups`, the session's `obstacles`, "
                              "`plans` and the `prediction` answered"},
-                       **problem_responses(401, 422, 503)})
+                       **problem_responses(*REFUSALS_OF_SESSIONS, STREAMS_FULL)})
 async def session_events(session_id: SessionId, service: Service, owner: Owner
                          ) -> StreamingResponse:
     try:
         events = service.events.stream(owner, session_id)
     except TooManyWatchersError as error:
-        raise Problem(503, "Too many watchers", str(error),
-                      headers={"Retry-After": "5"}) from error
+        raise ServiceError(STREAMS_FULL, str(error)) from error
     return StreamingResponse(events, media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
