@@ -20,7 +20,9 @@ COPY models/sfmgnet.onnx models/sfmgnet.json models/sfmgnet-fast.onnx models/sfm
 # The compiled buckets of both graphs (generic x86-64): the latency path of one scene.
 COPY models/*.vmfb ./models/
 USER sfmgnet
+# Every setting is an SFMGNET_* variable (docs/service.md); `docker run -e` sets the others.
+ENV SFMGNET_HOST=0.0.0.0 SFMGNET_PORT=8000
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=3s --start-period=20s --retries=3 \
-    CMD python -c "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=2).status != 200)"
-CMD ["sfmgnet", "serve", "--host", "0.0.0.0", "--port", "8000", "--model", "models/sfmgnet.onnx"]
+    CMD python -c "import os, sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:' + os.environ['SFMGNET_PORT'] + '/healthz', timeout=2).status != 200)"
+CMD ["sfmgnet", "serve"]

@@ -36,7 +36,7 @@ import uvicorn
 
 from clients.load import Connection
 from service.api.app import create_app
-from service.core.settings import Settings, parse_engine_cpu
+from service.core.settings import Settings
 from service.server import uvicorn_options
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
@@ -70,8 +70,7 @@ class ConstantVelocityEngine:
 
 def serve_constant_velocity(port: int) -> None:
     """A server process like ``sfmgnet serve``'s, with the constant-velocity engine."""
-    settings = Settings(model_path=Path("models/sfmgnet.onnx"),
-                        engine_cpu=parse_engine_cpu("auto"))
+    settings = Settings(port=port)  # engine_cpu 'auto', as `sfmgnet serve`
     options = {**uvicorn_options("127.0.0.1", port), "log_level": "warning"}
     uvicorn.run(create_app(settings, engine=ConstantVelocityEngine()), **options)
 

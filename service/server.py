@@ -21,7 +21,7 @@ def uvicorn_options(host: str, port: int) -> dict[str, Any]:
             "timeout_keep_alive": 75}
 
 
-def run(settings: Settings, host: str, port: int) -> None:
+def run(settings: Settings) -> None:
     """Serve until interrupted. With several workers each builds its app from the
     environment, which these settings are written into first (none pins a CPU)."""
     import uvicorn
@@ -31,7 +31,7 @@ def run(settings: Settings, host: str, port: int) -> None:
     if settings.api_keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(settings.api_keys),
                     "s" * (len(settings.api_keys) > 1))
-    options = uvicorn_options(host, port)
+    options = uvicorn_options(settings.host, settings.port)
     if settings.workers > 1:
         os.environ.update(settings.environment())
         uvicorn.run("service.api.app:app_from_env", factory=True, workers=settings.workers,

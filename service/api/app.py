@@ -31,7 +31,7 @@ from service.core.errors import ServiceError
 from service.core.metrics import ServiceMetrics
 from service.core.redis_store import RedisSessionStore
 from service.core.sessions import MemorySessionStore, SessionStore
-from service.core.settings import Settings
+from service.core.settings import Settings, resolve_settings
 from sfmgnet.cpus import allowed_cpus, set_thread_cpus
 from sfmgnet.engine import Engine
 
@@ -83,7 +83,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if settings.malloc_mmap_threshold_mib and (
                 why := raise_malloc_thresholds(settings.malloc_mmap_threshold_mib)):
             logger.info("malloc thresholds left as they are: %s", why)
-        await service.load(settings.model_path, settings.ort_threads)
+        await service.load(settings.model, settings.ort_threads)
         loop_cpus = allowed_cpus()  # the event loop's, restored at shutdown
         if settings.engine_cpu is not None:
             service.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
@@ -92,9 +92,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             if settings.grpc_port is not None:
                 from service.grpc.server import start_grpc
 
-                grpc_server = await start_grpc(service, api_keys, settings.grpc_host,
-                                               settings.grpc_port)
-                logger.info("gRPC on %s:%d", settings.grpc_host, settings.grpc_port)
+                grpc_server = await start_grpc(service, api_keys, settings.grpc_address)
+                logger.info("gRPC on %s", settings.grpc_address)
             yield
         finally:
             if grpc_server is not None:
@@ -128,5 +127,9 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
 
 def app_from_env() -> FastAPI:
-    """The app with settings from the environment (``uvicorn --factory``, several workers)."""
-    return create_app(Settings())
+    """The app with settings from the environment (``uvicorn --factory``, several workers).
+
+    Raises:
+        SettingsError: naming each invalid variable and the reason.
+    """
+    return create_app(resolve_settings())

@@ -115,7 +115,9 @@ class PredictionService:
                          sha256=engine.sha256)
 
     def model_card(self) -> dict[str, Any]:
-        return self.engine.describe()
+        """The engine's card and what it loaded, and how this process serves it."""
+        cpus = None if self.engine_cpus is None else sorted(self.engine_cpus)
+        return {**self.engine.describe(), "serving": {"engine_cpus": cpus}}
 
     # ------------------------------------------------------------------ sessions
     async def snapshot(self, owner: str, session_id: str, body: SnapshotRequest

@@ -1,24 +1,30 @@
-"""Service settings: each default written once here; then the environment (``SFMGNET_*``),
-then arguments (``sfmgnet serve``'s flags), each checked here.
+"""Service settings, resolved once: each default written here, then the environment
+(``SFMGNET_<NAME>``, the field's name in capitals), then what the caller gives (``sfmgnet
+serve``'s flags, only those typed), every value checked here.
 
-``Settings()`` reads the environment (``uvicorn --factory service.api.app:app_from_env`` and every
-worker of ``sfmgnet serve --workers N`` do); ``Settings(model_path=..., ...)`` overrides it.
-An invalid value is a ``pydantic.ValidationError`` naming the setting and the reason.
+``Settings()`` reads the environment (``uvicorn --factory service.api.app:app_from_env`` and
+every worker of ``sfmgnet serve --workers N``); ``Settings(model=..., ...)`` overrides it. Only
+the names of :data:`ENV_NAMES` are read. :func:`resolve_settings` is how a server starts: an
+invalid value is a :class:`SettingsError` naming the variable (or the flag that gave it) and
+the reason.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import AliasChoices, Field, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from service.core.allocator import MAX_MMAP_THRESHOLD_MIB
 from sfmgnet.cpus import allowed_cpus
+from sfmgnet.engine import DEFAULT_ONNX
 
 #: Session stores besides "memory": Redis URLs.
 REDIS_SCHEMES = ("redis://", "rediss://", "unix://")
+ENV_PREFIX = "SFMGNET_"
 
 
 def parse_engine_cpu(option: str) -> int | None:
@@ -56,33 +62,37 @@ def read_api_keys_file(path: Path) -> list[str]:
 
 
 class Settings(BaseSettings):
-    """Everything the app needs to start.
+    """Everything the service needs to start.
 
     Attributes:
-        model_path: the exported graph, its card beside it (``SFMGNET_MODEL``).
+        host, port: the HTTP address (``sfmgnet serve``).
+        model: the exported graph, its card beside it.
         max_agents: agents per scene (more: 422); max_body_bytes: request body (more: 413).
         session_ttl_s: idle time after which a session is dropped [s]; max_sessions: live
             sessions in memory, least recently used evicted beyond it.
-        api_keys: bearer tokens for /v1 (``SFMGNET_API_KEYS``, comma-separated; empty: no
-            auth); api_keys_file: more of them, one per line.
+        api_keys: bearer tokens for /v1 (comma-separated; empty: no auth); api_keys_file:
+            more of them, one per line (read here, added to ``api_keys``).
         ort_threads: ONNX Runtime intra-op threads.
         session_store: "memory" (one process) or a Redis URL shared by several processes.
         workers: server processes (more than one needs the Redis store).
-        grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address.
+        grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address
+            (None: ``host``).
         engine_cpu: run the engine's worker thread on this CPU only and the event loop on the
             others, so the engine keeps a core and its cache to itself (a 20-agent snapshot
             took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning. Given
-            as 'auto' (the last CPU when one worker runs on two or more), 'none' or a number;
-            with several workers only 'auto' or 'none' (then none pins: they would share it).
+            as 'auto' (the default: the last CPU when one worker runs on two or more), 'none'
+            or a number; with several workers only 'auto' or 'none' (then none pins: they
+            would share it).
         malloc_mmap_threshold_mib: glibc's mmap threshold, with its trim threshold twice it,
             set when the app starts unless the environment already tunes malloc
             (service/core/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
     """
 
-    model_config = SettingsConfigDict(env_prefix="SFMGNET_", frozen=True, extra="ignore")
+    model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, frozen=True, extra="forbid")
 
-    model_path: Path = Field(Path("models/sfmgnet.onnx"),
-                             validation_alias=AliasChoices("model_path", "SFMGNET_MODEL"))
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=1, le=65535)
+    model: Path = Field(DEFAULT_ONNX, validate_default=True)
     max_agents: int = Field(512, ge=1)
     max_body_bytes: int = Field(4 * 1024 * 1024, ge=1024)
     session_ttl_s: float = Field(300.0, ge=0)
@@ -93,8 +103,8 @@ class Settings(BaseSettings):
     session_store: str = "memory"
     workers: int = Field(1, ge=1)
     grpc_port: int | None = Field(None, ge=1, le=65535)
-    grpc_host: str = "127.0.0.1"
-    engine_cpu: int | None = None
+    grpc_host: str | None = None
+    engine_cpu: int | None = Field("auto", validate_default=True)  # type: ignore[assignment]
     malloc_mmap_threshold_mib: int = Field(32, ge=0, le=MAX_MMAP_THRESHOLD_MIB)
 
     @field_validator("api_keys", mode="before")
@@ -104,6 +114,13 @@ class Settings(BaseSettings):
             return tuple(k.strip() for k in value.split(",") if k.strip())
         return value
 
+    @field_validator("model")
+    @classmethod
+    def _a_file(cls, value: Path) -> Path:
+        if not value.is_file():
+            raise ValueError(f"no such file: {value} (run `sfmgnet export`)")
+        return value
+
     @field_validator("session_store")
     @classmethod
     def _known_store(cls, value: str) -> str:
@@ -111,21 +128,16 @@ class Settings(BaseSettings):
             raise ValueError(f"{value!r}; 'memory' or a Redis URL (redis://127.0.0.1:6379/0)")
         return value
 
-    @model_validator(mode="before")
+    @field_validator("engine_cpu", mode="before")
     @classmethod
-    def _engine_cpu_for_the_workers(cls, data: Any) -> Any:
-        if not isinstance(data, dict) or not isinstance(data.get("engine_cpu"), str):
-            return data
-        option = data["engine_cpu"]
-        if int(data.get("workers", 1) or 1) > 1:
+    def _engine_cpu_for_the_workers(cls, value: Any, info: ValidationInfo) -> int | None:
+        option = "none" if value is None else str(value)
+        if info.data.get("workers", 1) > 1:  # declared before engine_cpu, so checked already
             if option.strip().lower() not in ("auto", "none", ""):
-                raise ValueError("engine_cpu: several workers would share the one CPU; leave "
-                                 "it 'auto' (no pinning with several workers)")
-            return {**data, "engine_cpu": None}
-        try:
-            return {**data, "engine_cpu": parse_engine_cpu(option)}
-        except ValueError as error:
-            raise ValueError(f"engine_cpu: {error}") from None
+                raise ValueError("several workers would share the one CPU; leave it 'auto' (no "
+                                 "pinning with several workers)")
+            return None
+        return parse_engine_cpu(option)
 
     @model_validator(mode="after")
     def _servable(self) -> Settings:
@@ -145,14 +157,69 @@ class Settings(BaseSettings):
             object.__setattr__(self, "api_keys_file", None)
         return self
 
+    @property
+    def grpc_address(self) -> str:
+        """Where gRPC listens: ``grpc_host`` (default ``host``) and ``grpc_port``."""
+        return f"{self.grpc_host or self.host}:{self.grpc_port}"
+
     def environment(self) -> dict[str, str]:
-        """These settings as the ``SFMGNET_*`` variables that rebuild them in a worker
-        process (``uvicorn --factory``)."""
-        values = {"SFMGNET_MODEL": str(self.model_path),
-                  "SFMGNET_API_KEYS": ",".join(self.api_keys)}
-        for name in ("max_agents", "max_body_bytes", "session_ttl_s", "max_sessions",
-                     "ort_threads", "session_store", "malloc_mmap_threshold_mib"):
-            values[f"SFMGNET_{name.upper()}"] = str(getattr(self, name))
-        values["SFMGNET_ENGINE_CPU"] = "none" if self.engine_cpu is None else str(
-            self.engine_cpu)
+        """These settings as the variables that rebuild them in a worker process (``uvicorn
+        --factory``): every setting, the API keys read from a file included."""
+        values = {}
+        for name in type(self).model_fields:
+            value = getattr(self, name)
+            if name == "api_keys":
+                value = ",".join(value)
+            elif name == "engine_cpu" and value is None:
+                value = "none"
+            if value is not None:
+                values[env_name(name)] = str(value)
         return values
+
+
+def env_name(setting: str) -> str:
+    """The variable of a setting: ``grpc_port`` → ``SFMGNET_GRPC_PORT``."""
+    return ENV_PREFIX + setting.upper()
+
+
+#: Every variable the settings read, and nothing else.
+ENV_NAMES = tuple(env_name(name) for name in Settings.model_fields)
+
+
+class SettingsError(ValueError):
+    """Settings that cannot start a server; the message names each variable (or flag) at
+    fault and why, one per line."""
+
+
+def resolve_settings(given: Mapping[str, Any] | None = None,
+                     flags: Mapping[str, str] | None = None) -> Settings:
+    """The settings of a server: the environment, overridden by ``given`` (setting → value,
+    only what the caller was told).
+
+    Args:
+        flags: setting → the name it was given under (``--grpc-port``), for the errors.
+
+    Raises:
+        SettingsError: naming, for each invalid setting, its flag if it was given, else its
+            variable, and the reason.
+    """
+    given = dict(given or {})
+    try:
+        return Settings(**given)
+    except ValidationError as error:
+        names = {name: (flags or {}).get(name, env_name(name)) if name in given
+                 else env_name(name) for name in Settings.model_fields}
+        raise SettingsError("\n".join(_named(item, names) for item in error.errors())) from None
+
+
+def _named(item: Mapping[str, Any], names: Mapping[str, str]) -> str:
+    """One pydantic error as ``NAME: reason (got 'value')``; a cross-field rule names its
+    field at the start of its message."""
+    message = str(item.get("msg", "invalid")).removeprefix("Value error, ")
+    location = item.get("loc") or ()
+    field = str(location[0]) if location else message.split(":", 1)[0]
+    message = message.removeprefix(f"{field}: ")
+    value = item.get("input")
+    shown = (f" (got {value!r})" if location and field != "api_keys"
+             and isinstance(value, str | int | float) and repr(value) not in message else "")
+    return f"{names.get(field, field)}: {message}{shown}"

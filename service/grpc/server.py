@@ -106,9 +106,9 @@ class PredictorServicer(pb_grpc.PredictorServicer):
             yield await self._answer(context, call)
 
 
-async def start_grpc(service: PredictionService, api_keys: ApiKeys, host: str, port: int
+async def start_grpc(service: PredictionService, api_keys: ApiKeys, address: str
                      ) -> grpc.aio.Server:
-    """Serve the RPCs, health checking and reflection on ``host:port``."""
+    """Serve the RPCs, health checking and reflection on ``address`` (host:port)."""
     server = grpc.aio.server()
     pb_grpc.add_PredictorServicer_to_server(PredictorServicer(service, api_keys), server)
     health_servicer = health.aio.HealthServicer()
@@ -117,6 +117,6 @@ async def start_grpc(service: PredictionService, api_keys: ApiKeys, host: str, p
         await health_servicer.set(name, health_pb2.HealthCheckResponse.SERVING)
     reflection.enable_server_reflection(
         (SERVICE_NAME, health.SERVICE_NAME, reflection.SERVICE_NAME), server)
-    server.add_insecure_port(f"{host}:{port}")
+    server.add_insecure_port(address)
     await server.start()
     return server

@@ -20,55 +20,64 @@ from sfmgnet.cli.common import (
 logger = logging.getLogger("sfmgnet")
 
 
-#: The ``serve`` flag of each setting it sets (service/core/settings.py).
-SERVE_FLAGS = {"model_path": "--model", "api_keys_file": "--api-keys-file",
-               "workers": "--workers", "grpc_port": "--grpc-port",
-               "session_store": "--session-store", "engine_cpu": "--engine-cpu",
-               "grpc_host": "--host"}
+#: The flags of ``serve``: flag → (setting it gives, argparse type, help). Each defaults to
+#: "not given": the setting then comes from its SFMGNET_* variable, else its default
+#: (service/core/settings.py).
+SERVE_FLAGS: dict[str, tuple[str, Any, str]] = {
+    "--host": ("host", str, "address to listen on (gRPC too, unless SFMGNET_GRPC_HOST)"),
+    "--port": ("port", int, "HTTP port"),
+    "--model": ("model", Path, "the exported graph (its card beside it)"),
+    "--api-keys-file": ("api_keys_file", Path, "bearer tokens, one per line"),
+    "--workers": ("workers", int, "worker processes (more than 1 needs the Redis session "
+                                  "store)"),
+    "--grpc-port": ("grpc_port", int, "also serve gRPC (sfmgnet.v1.Predictor, health, "
+                                      "reflection) here"),
+    "--session-store": ("session_store", str, "'memory' (one process) or a Redis URL shared by "
+                                              "every worker and replica, e.g. "
+                                              "redis://127.0.0.1:6379/0"),
+    "--engine-cpu": ("engine_cpu", str, "run the engine's worker thread on this CPU and the "
+                                        "event loop on the others: 'auto' (the last CPU, with "
+                                        "one worker on two or more CPUs), 'none', or a CPU "
+                                        "number"),
+}
 
 
-def settings_error(error: Any) -> CommandError:
-    """A pydantic ValidationError of the service settings, in terms of ``serve``'s flags."""
-    lines = []
-    for item in error.errors():
-        message = str(item.get("msg", "invalid")).removeprefix("Value error, ")
-        field = str(item["loc"][0]) if item.get("loc") else message.split(":", 1)[0]
-        flag = SERVE_FLAGS.get(field, field)
-        lines.append(f"{flag}: {message.removeprefix(field + ': ')}")
-    return CommandError("; ".join(lines))
+class SettingsHelp(argparse.HelpFormatter):
+    """``serve --help``: each flag with its variable and default, read from the settings when
+    the help is shown (building the parser imports nothing of the service)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = super()._get_help_string(action)
+        try:
+            from service.core.settings import Settings, env_name
+        except ImportError:  # an install without the serve extra
+            return text
+        field = Settings.model_fields.get(action.dest)
+        if field is None or not text:
+            return text
+        return f"{text} (default: ${env_name(action.dest)}, else {field.default})"
 
 
-def engine_cpu_of(option: str) -> int | None:
-    """``--engine-cpu`` of one serving process (:func:`service.core.settings.parse_engine_cpu`).
-
-    Raises:
-        CommandError: not 'auto', 'none' or one of this process's CPUs leaving another free.
-    """
-    from service.core.settings import parse_engine_cpu
-
-    try:
-        return parse_engine_cpu(option)
-    except ValueError as error:
-        raise CommandError(f"--engine-cpu: {error}") from None
+def given_settings(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]]:
+    """The settings typed on the command line (setting → value) and the flag of each."""
+    given, flags = {}, {}
+    for flag, (setting, _, _) in SERVE_FLAGS.items():
+        value = getattr(args, setting)
+        if value is not None:
+            given[setting], flags[setting] = value, flag
+    return given, flags
 
 
 def cmd_serve(args: argparse.Namespace) -> None:
     """Serve the exported model over HTTP (the only place the library starts the service)."""
-    from pydantic import ValidationError
-
-    from service.core.settings import Settings
+    from service.core.settings import SettingsError, resolve_settings
     from service.server import run
 
-    if not args.model.is_file():
-        raise CommandError(f"--model: no such file: {args.model} (run `sfmgnet export`)")
-    try:  # the flags win over SFMGNET_* (the settings check them all)
-        settings = Settings(model_path=args.model, api_keys_file=args.api_keys_file,
-                            workers=args.workers, session_store=args.session_store,
-                            grpc_port=args.grpc_port, grpc_host=args.host,
-                            engine_cpu=args.engine_cpu)
-    except ValidationError as error:
-        raise settings_error(error) from None
-    run(settings, args.host, args.port)
+    try:  # what was typed wins over SFMGNET_*, which win over the defaults
+        settings = resolve_settings(*given_settings(args))
+    except SettingsError as error:
+        raise CommandError(str(error).replace("\n", "; ")) from None
+    run(settings)
 
 
 def cmd_openapi(args: argparse.Namespace) -> None:
@@ -129,26 +138,13 @@ def register(commands: Any) -> None:
     serve = commands.add_parser(
         "serve", help="serve the exported model over HTTP (Swagger UI at /docs)",
         description="The REST service: sessions with IMM goal state, stateless and batch "
-                    "prediction, model card, health, Prometheus metrics. Auth: set "
-                    "SFMGNET_API_KEYS or --api-keys-file.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                    "prediction, model card, health, Prometheus metrics. Every setting is an "
+                    "SFMGNET_* variable (docs/service.md); a flag given wins over it. Auth: "
+                    "set SFMGNET_API_KEYS or --api-keys-file.",
+        formatter_class=SettingsHelp,
     )
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--model", type=Path, default=Path("models/sfmgnet.onnx"))
-    serve.add_argument("--api-keys-file", type=Path, default=None,
-                       help="bearer tokens, one per line")
-    serve.add_argument("--workers", type=int, default=1,
-                       help="worker processes (more than 1 needs the Redis session store)")
-    serve.add_argument("--grpc-port", type=int, default=None,
-                       help="also serve gRPC (sfmgnet.v1.Predictor, health, reflection) here")
-    serve.add_argument("--session-store", default="memory",
-                       help="'memory' (one process) or a Redis URL shared by every worker and "
-                            "replica, e.g. redis://127.0.0.1:6379/0")
-    serve.add_argument("--engine-cpu", default="auto",
-                       help="run the engine's worker thread on this CPU and the event loop on "
-                            "the others: 'auto' (the last CPU, with one worker on two or more "
-                            "CPUs), 'none', or a CPU number")
+    for flag, (setting, kind, text) in SERVE_FLAGS.items():
+        serve.add_argument(flag, dest=setting, type=kind, default=None, help=text)
     serve.set_defaults(handler=cmd_serve)
 
     replay_cmd = commands.add_parser(

@@ -36,7 +36,8 @@ def make_client(engine: Engine) -> Iterator:
     clients = []
 
     def make(**settings: object) -> TestClient:
-        app = create_app(Settings(model_path=SHIPPED, **settings), engine=engine)
+        settings.setdefault("engine_cpu", "none")  # tests share the process: none pins it
+        app = create_app(Settings(model=SHIPPED, **settings), engine=engine)
         client = TestClient(app, raise_server_exceptions=False)
         client.__enter__()
         clients.append(client)

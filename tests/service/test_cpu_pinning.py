@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -13,8 +13,8 @@ import pytest
 
 from service.api.app import pin_event_loop
 from service.core.engine_scheduler import EngineBatcher
-from sfmgnet.cli import CommandError, main
-from sfmgnet.cli.serve import engine_cpu_of
+from service.core.settings import ENV_NAMES, parse_engine_cpu
+from sfmgnet.cli import main
 from sfmgnet.cpus import allowed_cpus
 from sfmgnet.engine import Engine, SceneInput
 
@@ -90,39 +90,48 @@ def test_engine_pool_threads_run_on_every_cpu_when_a_pinned_thread_starts_them()
 
 
 def test_engine_cpu_option(capsys):
-    assert engine_cpu_of("none") is None
-    assert engine_cpu_of("auto") == max(ALLOWED)
-    assert engine_cpu_of(str(min(ALLOWED))) == min(ALLOWED)
-    with pytest.raises(CommandError, match="'auto', 'none' or a CPU number"):
-        engine_cpu_of("fast")
-    with pytest.raises(CommandError, match="--engine-cpu: 4096; this process runs on CPUs"):
-        engine_cpu_of("4096")
+    assert parse_engine_cpu("none") is None
+    assert parse_engine_cpu("auto") == max(ALLOWED)
+    assert parse_engine_cpu(str(min(ALLOWED))) == min(ALLOWED)
+    with pytest.raises(ValueError, match="'auto', 'none' or a CPU number"):
+        parse_engine_cpu("fast")
+    with pytest.raises(ValueError, match="4096; this process runs on CPUs"):
+        parse_engine_cpu("4096")
     assert main(["serve", "--workers", "2", "--session-store", "redis://127.0.0.1:1/0",
                  "--engine-cpu", "1"]) == 1
-    assert "several workers would share the one CPU" in capsys.readouterr().err
+    assert "--engine-cpu: several workers would share the one CPU" in capsys.readouterr().err
 
 
-def test_the_flag_wins_over_the_environment_and_workers_never_pin(monkeypatch):
+@pytest.fixture
+def started(monkeypatch) -> Iterator[list[tuple[Any, dict]]]:
+    """What ``sfmgnet serve`` hands uvicorn (which is not run), the environment restored after
+    (``--workers`` writes the settings into it for its workers)."""
     import uvicorn
 
-    from service.core.settings import Settings
+    calls: list[tuple[Any, dict]] = []
+    monkeypatch.setattr(uvicorn, "run", lambda app, **options: calls.append((app, options)))
+    saved = dict(os.environ)
+    for name in ENV_NAMES:
+        os.environ.pop(name, None)
+    yield calls
+    os.environ.clear()
+    os.environ.update(saved)
 
-    started: list[tuple[Any, dict]] = []
-    monkeypatch.setattr(uvicorn, "run", lambda app, **options: started.append((app, options)))
-    # `serve --workers` writes these for its workers: set to their defaults, so that the
-    # test's end restores them.
-    for name, default in (("SFMGNET_MODEL", "models/sfmgnet.onnx"),
-                          ("SFMGNET_SESSION_STORE", "memory"), ("SFMGNET_API_KEYS", "")):
-        monkeypatch.setenv(name, os.environ.get(name, default))
-    monkeypatch.setenv("SFMGNET_ENGINE_CPU", str(min(ALLOWED)))
-    assert Settings().engine_cpu == min(ALLOWED)
+
+def test_the_environment_is_read_a_flag_given_wins_and_workers_never_pin(started, capsys):
+    os.environ["SFMGNET_ENGINE_CPU"] = str(min(ALLOWED))
+    assert main(["serve"]) == 0  # no flag: the variable, not a flag's default
+    assert started[-1][0].state.settings.engine_cpu == min(ALLOWED)
     assert main(["serve", "--engine-cpu", "none"]) == 0
     assert started[-1][0].state.settings.engine_cpu is None
-    assert main(["serve"]) == 0  # auto
+    del os.environ["SFMGNET_ENGINE_CPU"]
+    assert main(["serve"]) == 0  # neither: the default, auto
     assert started[-1][0].state.settings.engine_cpu == max(ALLOWED)
     assert main(["serve", "--workers", "2", "--session-store", "redis://127.0.0.1:1/0"]) == 0
     assert started[-1][0] == "service.api.app:app_from_env"
     assert os.environ["SFMGNET_ENGINE_CPU"] == "none"  # what every worker reads
-    monkeypatch.setenv("SFMGNET_ENGINE_CPU", "fast")
-    with pytest.raises(ValueError, match="engine_cpu: 'fast'; 'auto', 'none' or a CPU"):
-        Settings()
+    assert os.environ["SFMGNET_SESSION_STORE"] == "redis://127.0.0.1:1/0"
+    os.environ["SFMGNET_ENGINE_CPU"] = "fast"
+    del os.environ["SFMGNET_WORKERS"]
+    assert main(["serve"]) == 1
+    assert "SFMGNET_ENGINE_CPU: 'fast'; 'auto', 'none' or a CPU" in capsys.readouterr().err

@@ -73,7 +73,7 @@ def test_a_graph_without_mode_calibration_refuses_modes_by_name(tmp_path, predic
     shutil.copy(SHIPPED, tmp_path / "bare.onnx")
     (tmp_path / "bare.json").write_text(json.dumps(card))
     engine = Engine(tmp_path / "bare.onnx", warm_up=False, compiled=False)
-    app = create_app(Settings(model_path=tmp_path / "bare.onnx"), engine=engine)
+    app = create_app(Settings(model=tmp_path / "bare.onnx", engine_cpu="none"), engine=engine)
     with TestClient(app, raise_server_exceptions=False) as bare:
         assert bare.post("/v1/predict", json=predict_body).status_code == 200
         refused = bare.post("/v1/predict", json=dict(predict_body, modes=2))
