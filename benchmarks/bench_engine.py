@@ -75,13 +75,13 @@ def bench_model(path: Path, threads: int, parallel_calls: int) -> dict:
     engine = Engine(path, threads=threads, parallel_calls=parallel_calls, compiled=False)
     compiled = Engine(path, threads=threads, parallel_calls=parallel_calls)
     card = engine.card
-    evaluations = INTERNAL_STEPS // int(card.get("evaluate_every", 1))
+    evaluations = INTERNAL_STEPS // card.evaluate_every
     graph = graph_for_card(card)
     model = onnx.load(str(path))
     ops = collections.Counter(node.op_type for node in model.graph.node)
     results: dict = {
         "model": str(path),
-        "network_update_s": card.get("network_update_s", 0.1),
+        "network_update_s": card.network_update_s,
         "nodes": len(model.graph.node),
         "network_evaluations": evaluations,
         "nodes_per_evaluation": round(len(model.graph.node) / evaluations, 1),

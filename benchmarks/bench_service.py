@@ -40,6 +40,7 @@ from service.core.settings import Settings
 from service.server import uvicorn_options
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
+from sfmgnet.model_card import ModelCard
 
 N_AGENTS = 20
 
@@ -48,7 +49,8 @@ class ConstantVelocityEngine:
     """Stands in for the engine: the window's last displacement carried on, zero forces."""
 
     def __init__(self) -> None:
-        self.card = {"version": "cv", "goal_source": "heading3"}
+        self.card = ModelCard(version="cv", onnx_sha256="0" * 64, contract={},
+                              goal_source="heading3")
         self.window_steps = 10
         self.sha256 = "0" * 64
         self.ready = True
@@ -65,7 +67,7 @@ class ConstantVelocityEngine:
         return out
 
     def describe(self) -> dict[str, Any]:
-        return self.card
+        return self.card.to_json()
 
 
 def serve_constant_velocity(port: int) -> None:

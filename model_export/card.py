@@ -1,10 +1,11 @@
 """The model card of an exported graph, built in one place: what the export writes beside the
-``.onnx`` (hashes, the input contract, training scenes and constants, the goal source, parity)
-and what the engine and ``GET /v1/model`` read back."""
+``.onnx`` (hashes, the input contract, training scenes and constants, the goal source, parity),
+as the typed :class:`~sfmgnet.model_card.ModelCard` the engine and ``GET /v1/model`` read
+back."""
 
 from __future__ import annotations
 
-import json
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,11 +15,13 @@ from model_export.onnx_export import OPSET, RolloutGraph, export_rollout
 from model_export.parity import compare, random_batches
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
-from sfmgnet.engine import Engine, card_path_for, file_sha256, input_chunks
+from sfmgnet.engine import Engine, file_sha256, input_chunks
 from sfmgnet.engine_contract import contract_description
 from sfmgnet.evaluate.modes import load_mode_calibration, modes_path_for
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
+from sfmgnet.goals.modes import ModeCalibration
+from sfmgnet.model_card import ModelCard, card_path_for
 from sfmgnet.nn.rollout import RolloutNetwork
 from sfmgnet.nn.weights import load_network, training_card
 
@@ -42,55 +45,52 @@ class ParityCheck:
 
 def model_card(net: RolloutNetwork, onnx_path: Path, weights: Path, metadata: dict[str, Any],
                training: dict[str, Any], evaluate_every: int, goal_source: str
-               ) -> dict[str, Any]:
+               ) -> ModelCard:
     """The card of the graph at ``onnx_path`` exported from ``weights`` (parity still empty).
 
     Args:
         metadata: what :func:`model_export.onnx_export.export_rollout` returned.
         training: the weights' training card (``<weights>.train.json``; {} if none).
     """
-    return {
-        "model": "sfmgnet",
-        "architecture": net.architecture,
-        "version": metadata["version"],
-        "onnx": onnx_path.name,
-        "onnx_sha256": file_sha256(onnx_path),
-        "weights": str(weights),
-        "weights_sha256": metadata["weights_sha256"],
-        "training_data_sha256": metadata["training_data_sha256"],
-        "opset": OPSET,
-        "nodes": metadata["nodes"],
-        "evaluate_every": evaluate_every,
-        "network_update_s": float(metadata["network_update_s"]),
-        "contract": contract_description(net.window_steps),
-        "training_scenes": training.get("training_scenes", []),
-        "training": ({name: {k: v for k, v in row.items() if k.endswith("mse")}
-                      for name, row in training.get("stages", {}).items()}
-                     if "stages" in training else training.get("validation", {})),
-        "constants": training.get("constants", {}),
-        "goal_source": goal_source,
-        "mode_calibration": mode_calibration_of(weights),
-        "parity": {},
-    }
+    return ModelCard(
+        model="sfmgnet",
+        architecture=net.architecture,
+        version=metadata["version"],
+        onnx=onnx_path.name,
+        onnx_sha256=file_sha256(onnx_path),
+        weights=str(weights),
+        weights_sha256=metadata["weights_sha256"],
+        training_data_sha256=metadata["training_data_sha256"],
+        opset=OPSET,
+        nodes=metadata["nodes"],
+        evaluate_every=evaluate_every,
+        network_update_s=float(metadata["network_update_s"]),
+        contract=contract_description(net.window_steps),
+        training_scenes=tuple(training.get("training_scenes", [])),
+        training=({name: {k: v for k, v in row.items() if k.endswith("mse")}
+                   for name, row in training.get("stages", {}).items()}
+                  if "stages" in training else training.get("validation", {})),
+        constants=training.get("constants", {}),
+        goal_source=goal_source,
+        mode_calibration=mode_calibration_of(weights),
+    )
 
 
-def mode_calibration_of(weights: Path) -> dict[str, Any] | None:
+def mode_calibration_of(weights: Path) -> ModeCalibration | None:
     """The weights' mode calibration (``<weights>.modes.json``, from ``sfmgnet
-    calibrate-modes``) as the card stores it; None if there is none."""
+    calibrate-modes``); None if there is none."""
     path = modes_path_for(weights)
-    return load_mode_calibration(path).to_dict() if path.is_file() else None
+    return load_mode_calibration(path) if path.is_file() else None
 
 
-def write_card(onnx_path: Path, card: dict[str, Any]) -> Path:
+def write_card(onnx_path: Path, card: ModelCard) -> Path:
     """Write ``card`` beside the graph (``<name>.json``); returns its path."""
-    path = card_path_for(onnx_path)
-    path.write_text(json.dumps(card, indent=2) + "\n")
-    return path
+    return card.write(card_path_for(onnx_path))
 
 
 def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
                      goal_source: str | None = None, parity: ParityCheck | None = None,
-                     compile_agents: Sequence[int] = ()) -> tuple[dict[str, Any], Path]:
+                     compile_agents: Sequence[int] = ()) -> tuple[ModelCard, Path]:
     """Export ``weights`` to ``out``, write its card, check parity and record it in the card.
 
     Args:
@@ -114,7 +114,8 @@ def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
     if compile_agents:
         from model_export.compile import compile_buckets
 
-        card["compiled"] = compile_buckets(out, net.window_steps, compile_agents)
+        card = dataclasses.replace(card, compiled=compile_buckets(out, net.window_steps,
+                                                                  compile_agents))
     path = write_card(out, card)  # the engine reads it to load the graph
     engine = Engine(out, warm_up=False)
     graph = RolloutGraph(net, evaluate_every=evaluate_every)
@@ -141,6 +142,6 @@ def export_with_card(weights: Path, out: Path, evaluate_every: int = 1,
             results[f"{name}_compiled"] = {**compare(graph, engine, input_chunks(first, 1)),
                                            "compiled_calls": engine.path_calls["compiled"]
                                            - before}
-    card["parity"] = results
+    card = dataclasses.replace(card, parity=results)
     write_card(out, card)
     return card, path

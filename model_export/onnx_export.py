@@ -31,6 +31,7 @@ from sfmgnet.engine_contract import (
     WINDOW_STEPS,
     contract_description,
 )
+from sfmgnet.model_card import ModelCard
 from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
 from sfmgnet.physics.forces import Obstacles
 
@@ -107,12 +108,11 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
     }
 
 
-def graph_for_card(card: dict[str, Any]) -> RolloutGraph:
+def graph_for_card(card: ModelCard) -> RolloutGraph:
     """The torch reference of an exported graph, from its model card (weights and rate)."""
     from sfmgnet.nn.weights import load_network
 
-    return RolloutGraph(load_network(Path(card["weights"])),
-                        evaluate_every=int(card.get("evaluate_every", 1)))
+    return RolloutGraph(load_network(Path(card.weights)), evaluate_every=card.evaluate_every)
 
 
 def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]

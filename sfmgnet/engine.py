@@ -7,7 +7,6 @@ thread counts, warms up, and pads and batches many scenes into few calls.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -32,19 +31,15 @@ from sfmgnet.engine_contract import (
     contract_description,
     fixed_shape,
 )
-from sfmgnet.goals.modes import ModeCalibration
 from sfmgnet.hashing import file_sha256
+from sfmgnet.model_card import SHIPPED_MODEL, ModelCard, ModelCardError, card_path_for
 
 logger = logging.getLogger(__name__)
 
-#: The shipped model and its card.
-DEFAULT_ONNX = Path("models/sfmgnet.onnx")
+__all__ = ["ALL_MODULES_ON", "Engine", "ModelCard", "ModelCardError", "SceneInput",
+           "ScenePrediction", "card_path_for", "file_sha256"]
 #: All four modules on.
 ALL_MODULES_ON = (1.0,) * len(MODULE_NAMES)
-
-
-class ModelCardError(ValueError):
-    """The model file and its card do not belong together, or the card is unusable."""
 
 
 @dataclass(frozen=True)
@@ -82,11 +77,6 @@ class ScenePrediction:
     positions: np.ndarray
     velocities: np.ndarray
     forces: np.ndarray
-
-
-def card_path_for(model_path: Path) -> Path:
-    """The card sits beside the model: ``sfmgnet.onnx`` → ``sfmgnet.json``."""
-    return model_path.with_suffix(".json")
 
 
 def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
@@ -211,28 +201,22 @@ class Engine:
             (sfmgnet/engine_compiled.py); False: ONNX Runtime only.
     """
 
-    def __init__(self, model_path: Path = DEFAULT_ONNX, threads: int = 1,
+    def __init__(self, model_path: Path = SHIPPED_MODEL, threads: int = 1,
                  max_batch_agents: int = 2048, warm_up: bool = True,
                  parallel_calls: int | None = None, compiled: bool = True) -> None:
         model_path = Path(model_path)
         if not model_path.is_file():
             raise FileNotFoundError(f"model: no such file: {model_path} (run `sfmgnet export`)")
         card_path = card_path_for(model_path)
-        if not card_path.is_file():
-            raise ModelCardError(f"model card: no such file: {card_path}")
-        try:
-            self.card: dict[str, Any] = json.loads(card_path.read_text())
-        except json.JSONDecodeError as error:
-            raise ModelCardError(f"model card {card_path}: not JSON: {error}") from error
+        #: The graph's card, checked once here (every field typed).
+        self.card = ModelCard.read(card_path)
         digest = file_sha256(model_path)
-        if self.card.get("onnx_sha256") != digest:
+        if self.card.onnx_sha256 != digest:
             raise ModelCardError(f"model card {card_path} names sha256 "
-                                 f"{self.card.get('onnx_sha256')}, but {model_path} has {digest}")
-        contract = self.card.get("contract")
+                                 f"{self.card.onnx_sha256}, but {model_path} has {digest}")
         #: Window positions at 0.1 s the graph reads.
-        self.window_steps = int(contract.get("window_steps", WINDOW_STEPS)
-                                if isinstance(contract, dict) else WINDOW_STEPS)
-        if contract != contract_description(self.window_steps):
+        self.window_steps = self.card.window_steps or WINDOW_STEPS
+        if self.card.contract != contract_description(self.window_steps):
             raise ModelCardError(f"model card {card_path}: its input contract differs from this "
                                  "code's (export the model again)")
         options = ort.SessionOptions()
@@ -255,15 +239,9 @@ class Engine:
                                          initargs=(allowed_cpus(),))
                       if self.parallel_calls > 1 else None)
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
-        try:  # a card's mode probabilities are read once, here (None: it has none)
-            calibration = self.card.get("mode_calibration")
-            #: How this graph's modes get their probabilities (sfmgnet.goals.modes).
-            self.mode_calibration = (ModeCalibration.from_dict(calibration) if calibration
-                                     else None)
-        except (KeyError, TypeError, ValueError) as error:
-            raise ModelCardError(f"model card {card_path}: mode_calibration: {error}"
-                                 ) from error
-        self.compiled = (CompiledRollout.load(self.card, model_path.parent) if compiled
+        #: How this graph's modes get their probabilities (sfmgnet.goals.modes; None: none).
+        self.mode_calibration = self.card.mode_calibration
+        self.compiled = (CompiledRollout.load(self.card.compiled, model_path.parent) if compiled
                          else CompiledRollout([], "turned off"))
         #: Calls of :meth:`run_padded` by the path that served them.
         self.path_calls = {"compiled": 0, "onnxruntime": 0}
@@ -272,7 +250,7 @@ class Engine:
             logger.info("engine %s: one scene of up to %d agents, %d segments, %d circles runs "
                         "compiled (IREE, %s); everything else in ONNX Runtime", model_path.name,
                         largest.agents, largest.segments, largest.circles,
-                        self.card["compiled"]["target"]["cpu"])
+                        (self.card.compiled or {})["target"]["cpu"])
         else:
             logger.info("engine %s: ONNX Runtime only (%s)", model_path.name,
                         self.compiled.reason)
@@ -367,14 +345,11 @@ class Engine:
 
     def describe(self) -> dict[str, Any]:
         """The model card with what this process loaded."""
-        return {**self.card, "loaded": {"path": str(self.model_path), "sha256": self.sha256,
-                                        "threads": self.threads,
-                                        "parallel_calls": self.parallel_calls,
-                                        "ready": self.ready,
-                                        "compiled": (
-                                            [b.agents for b in self.compiled.buckets]
-                                            if self.compiled.available
-                                            else self.compiled.reason),
-                                        "calls_by_path": dict(self.path_calls),
-                                        "horizon_steps": HORIZON_STEPS,
-                                        "forces": list(PREDICTED_FORCES)}}
+        compiled = ([b.agents for b in self.compiled.buckets] if self.compiled.available
+                    else self.compiled.reason)
+        return {**self.card.to_json(),
+                "loaded": {"path": str(self.model_path), "sha256": self.sha256,
+                           "threads": self.threads, "parallel_calls": self.parallel_calls,
+                           "ready": self.ready, "compiled": compiled,
+                           "calls_by_path": dict(self.path_calls),
+                           "horizon_steps": HORIZON_STEPS, "forces": list(PREDICTED_FORCES)}}

@@ -69,9 +69,9 @@ class CompiledRollout:
         return bool(self.buckets)
 
     @classmethod
-    def load(cls, card: Mapping[str, Any], folder: Path) -> CompiledRollout:
-        """The compiled buckets of ``card`` (files in ``folder``), or none with the reason."""
-        compiled = card.get("compiled")
+    def load(cls, compiled: Mapping[str, Any] | None, folder: Path) -> CompiledRollout:
+        """The compiled buckets a card lists (its ``compiled``, files in ``folder``), or none
+        with the reason."""
         if not compiled or not compiled.get("buckets"):
             return cls([], "the model card lists no compiled buckets")
         machine = platform.machine().lower()

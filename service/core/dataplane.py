@@ -53,7 +53,6 @@ from service.schemas import (
     SnapshotRequest,
 )
 from sfmgnet.config import GoalConfig
-from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, ScenePrediction
 
 logger = logging.getLogger("service")
@@ -111,7 +110,7 @@ class PredictionService:
 
     def model_info(self) -> ModelInfo:
         engine = self.engine
-        return ModelInfo(name="sfmgnet", version=str(engine.card.get("version", "")),
+        return ModelInfo(name="sfmgnet", version=engine.card.version,
                          sha256=engine.sha256)
 
     def model_card(self) -> dict[str, Any]:
@@ -351,7 +350,7 @@ class PredictionService:
 
     @staticmethod
     def goal_source(engine: Engine) -> str:
-        return str(engine.card.get("goal_source", DEFAULT_GOAL_SOURCE))
+        return engine.card.goal_source
 
     def reads_imm_goals(self, engine: Engine) -> bool:
         """Whether the graph's goal points come from the IMM tracker. If not (the shipped

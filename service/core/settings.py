@@ -20,7 +20,7 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from service.core.allocator import MAX_MMAP_THRESHOLD_MIB
 from sfmgnet.cpus import allowed_cpus
-from sfmgnet.engine import DEFAULT_ONNX
+from sfmgnet.model_card import SHIPPED_MODEL
 
 #: Session stores besides "memory": Redis URLs.
 REDIS_SCHEMES = ("redis://", "rediss://", "unix://")
@@ -92,7 +92,7 @@ class Settings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=1, le=65535)
-    model: Path = Field(DEFAULT_ONNX, validate_default=True)
+    model: Path = Field(SHIPPED_MODEL, validate_default=True)
     max_agents: int = Field(512, ge=1)
     max_body_bytes: int = Field(4 * 1024 * 1024, ge=1024)
     session_ttl_s: float = Field(300.0, ge=0)

@@ -22,6 +22,7 @@ from sfmgnet.contract import (
     GOAL_SOURCES,
     MAX_MODES,
 )
+from sfmgnet.model_card import SHIPPED_MODEL
 
 logger = logging.getLogger("sfmgnet")
 
@@ -237,7 +238,7 @@ def register(commands: Any) -> None:
     evaluate.add_argument("--synthetic-model", type=Path,
                           default=Path("models/sfmgnet-synthetic.pt"),
                           help="the paper's synthetic-trained weights (sfmgnet-synthetic*)")
-    evaluate.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"),
+    evaluate.add_argument("--onnx-model", type=Path, default=SHIPPED_MODEL,
                           help="exported graph for the sfmgnet-onnx predictor")
     evaluate.add_argument("--protocol", choices=("rollout", "teacher-forced"),
                           default="rollout",
@@ -275,7 +276,7 @@ def register(commands: Any) -> None:
     trajnet.add_argument("--predictor", default="sfmgnet",
                          help="a predictor name of `sfmgnet evaluate`")
     trajnet.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
-    trajnet.add_argument("--onnx-model", type=Path, default=Path("models/sfmgnet.onnx"))
+    trajnet.add_argument("--onnx-model", type=Path, default=SHIPPED_MODEL)
     trajnet.set_defaults(handler=cmd_predict_trajnet)
 
     goals = commands.add_parser(

@@ -15,6 +15,7 @@ from sfmgnet.cli.common import (
     positive_int,
 )
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES
+from sfmgnet.model_card import SHIPPED_MODEL
 
 logger = logging.getLogger("sfmgnet")
 
@@ -46,11 +47,11 @@ def cmd_export(args: argparse.Namespace) -> None:
             ParityCheck(args.parity_scenes, args.seed, real), args.compile_buckets)
     except (ValueError, RuntimeError, FileNotFoundError) as error:
         raise CommandError(str(error)) from error
-    print(f"wrote {args.out} ({card['nodes']} nodes) and {card_path}")
-    for name, row in card["parity"].items():
+    print(f"wrote {args.out} ({card.nodes} nodes) and {card_path}")
+    for name, row in card.parity.items():
         print(f"parity {name}: {row['scenes']} scenes, max |engine - torch| positions "
               f"{row['positions_m']:.2e} m, forces {row['forces_mps2']:.2e} m/s²")
-    worst = max(max(p["positions_m"], p["forces_mps2"]) for p in card["parity"].values())
+    worst = max(max(p["positions_m"], p["forces_mps2"]) for p in card.parity.values())
     if worst > args.tolerance:
         raise CommandError(f"parity: largest difference {worst:.2e} exceeds --tolerance "
                            f"{args.tolerance:.0e}")
@@ -78,7 +79,7 @@ def register(commands: Any) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     export.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
-    export.add_argument("--out", type=Path, default=Path("models/sfmgnet.onnx"))
+    export.add_argument("--out", type=Path, default=SHIPPED_MODEL)
     export.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
     export.add_argument("--parity-scenes", type=positive_int, default=1000,
                         help="random scenes for the parity check")

@@ -6,9 +6,12 @@ from __future__ import annotations
 import argparse
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sfmgnet.cli.common import DATA_ROOT_HELP, CommandError, data_root_of, name_list
+
+if TYPE_CHECKING:
+    from sfmgnet.goals.modes import ModeCalibration
 
 logger = logging.getLogger("sfmgnet")
 
@@ -93,7 +96,7 @@ def cmd_calibrate_modes(args: argparse.Namespace) -> None:
     out = modes_path_for(args.model)
     save_mode_calibration(out, calibration, names, report)
     for card_path in args.cards or []:
-        update_card(card_path, calibration.to_dict())
+        update_card(card_path, calibration)
         print(f"updated {card_path}")
     print(f"rank logits {[round(v, 3) for v in calibration.rank_logits]}, "
           f"log μ weight {calibration.log_mu_weight:.3f}, uniform weight "
@@ -101,17 +104,18 @@ def cmd_calibrate_modes(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
-def update_card(card_path: Path, calibration: dict[str, Any]) -> None:
+def update_card(card_path: Path, calibration: ModeCalibration) -> None:
     """Put the calibration into an exported graph's card (what `sfmgnet export` writes from
     <model>.modes.json), without exporting the graph again."""
-    import json
+    import dataclasses
+
+    from sfmgnet.model_card import ModelCard, ModelCardError
 
     try:
-        card = json.loads(card_path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise CommandError(f"--cards: {card_path}: {error}") from error
-    card["mode_calibration"] = calibration
-    card_path.write_text(json.dumps(card, indent=2) + "\n")
+        card = ModelCard.read(card_path)
+    except ModelCardError as error:
+        raise CommandError(f"--cards: {error}") from error
+    dataclasses.replace(card, mode_calibration=calibration).write(card_path)
 
 
 def register(commands: Any) -> None:

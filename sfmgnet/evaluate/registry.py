@@ -11,6 +11,7 @@ from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor, SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
 from sfmgnet.evaluate.teacher_forced import TeacherForcedConstantVelocity, TeacherForcedSFMGNet
+from sfmgnet.model_card import SHIPPED_MODEL
 from sfmgnet.nn.weights import load_network, training_card, training_scenes
 
 #: Default location of the shipped weights: the real-data model, and the paper's
@@ -23,7 +24,6 @@ ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"
 KINEMATIC_SUFFIX = "-kinematic"
 #: Every predictor name suffix a network family has → its module mask.
 ALL_SUFFIXES = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
-DEFAULT_ONNX_MODEL = Path("models/sfmgnet.onnx")
 #: The protocols: "rollout" (predict from the observation alone) and the paper's
 #: "teacher-forced" (every step handed the true velocity and neighbours).
 PROTOCOLS = ("rollout", "teacher-forced")
@@ -58,7 +58,7 @@ def network_predictors(model: Path, goal_source: str | None = None,
 def build_predictors(names: Sequence[str], protocol: str = "rollout",
                      goal_source: str | None = None, model: Path = DEFAULT_MODEL,
                      synthetic_model: Path = DEFAULT_SYNTHETIC_MODEL,
-                     onnx_model: Path = DEFAULT_ONNX_MODEL
+                     onnx_model: Path = SHIPPED_MODEL
                      ) -> tuple[list[Predictor], dict[str, list[str]]]:
     """The predictors ``names``, in order, and the real scenes each was trained on.
 
@@ -88,9 +88,8 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
         except (FileNotFoundError, ValueError) as error:
             raise PredictorError("onnx_model", str(error)) from error
         known["sfmgnet-onnx"] = SFMGNetONNXPredictor(
-            engine, goal_source=goal_source or engine.card.get("goal_source",
-                                                               DEFAULT_GOAL_SOURCE))
-        seen["sfmgnet-onnx"] = list(engine.card.get("training_scenes", []))
+            engine, goal_source=goal_source or engine.card.goal_source)
+        seen["sfmgnet-onnx"] = list(engine.card.training_scenes)
     if unknown := [name for name in names if name not in known]:
         every = [*known, *(n for n in [*family_of, "sfmgnet-onnx"] if n not in known)]
         raise PredictorError("names", f"unknown {', '.join(unknown)} under the {protocol} "

@@ -171,7 +171,7 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
     tracker takes it; if the tracker then refuses it, nothing of it stays."""
     from sfmgnet.goals.tracker import GoalTracker
 
-    assert client.app.state.service.engine.card["goal_source"] != "imm"
+    assert client.app.state.service.engine.card.goal_source != "imm"
     client.post("/v1/sessions/t/snapshots", json=snapshot_body)
     client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body))
     before = client.get("/v1/sessions/t").json()
