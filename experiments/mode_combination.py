@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from sfmgnet.data import load_scene, resolve_data_root
+from sfmgnet.evaluate.metrics import mode_displacement_errors
 from sfmgnet.evaluate.modes import NetworkModes, load_mode_calibration, modes_path_for
 from sfmgnet.evaluate.registry import network_predictors
 from sfmgnet.evaluate.windows import scene_windows
@@ -24,8 +25,8 @@ from sfmgnet.goals.modes import goal_modes
 
 def min_errors(positions: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     """positions (N, M, 12, 2), truth (N, 12, 2) → (minADE, minFDE)."""
-    distance = np.linalg.norm(positions - truth[:, None], axis=-1)
-    return float(distance.mean(-1).min(1).mean()), float(distance[..., -1].min(1).mean())
+    ade, fde = mode_displacement_errors(positions, truth)
+    return float(ade.min(1).mean()), float(fde.min(1).mean())
 
 
 def main() -> None:

@@ -23,6 +23,21 @@ def displacement_errors(predicted: np.ndarray, future: np.ndarray,
     return error.mean(axis=1), error[:, -1]
 
 
+def mode_displacement_errors(futures: np.ndarray, truth: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """Each future's average and final displacement error [m] (minADE_M / minFDE_M are their
+    minima over the M futures).
+
+    Args:
+        futures: (N, M, T, 2) [m], M futures of each of N targets; truth: (N, T, 2) [m].
+
+    Returns:
+        (ade, fde), each (N, M).
+    """
+    distance = np.linalg.norm(futures - truth[:, None], axis=-1)  # (N, M, T)
+    return distance.mean(axis=2), distance[:, :, -1]
+
+
 def near_collisions(positions: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Whether any two valid pedestrians of a scene are closer than ``NEAR_COLLISION_M``.
 

@@ -27,6 +27,7 @@ import numpy as np
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_MODE_SPREAD_MPS, GOAL_DISTANCE_M
 from sfmgnet.evaluate.goals import observed_social_accelerations, window_goal_hypotheses
+from sfmgnet.evaluate.metrics import mode_displacement_errors
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.predictors import Prediction, observed_displacements
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
@@ -173,7 +174,7 @@ def score_modes(prediction: ModePrediction, windows: WindowBatch, spread_mps: fl
     weight = prediction.probabilities[target]
     weight = weight / np.maximum(weight.sum(axis=1, keepdims=True), 1e-300)
     distance = np.sqrt(((futures - truth) ** 2).sum(-1))  # (N, M, 12)
-    ade, fde = distance.mean(axis=2), distance[:, :, -1]
+    ade, fde = mode_displacement_errors(futures, truth[:, 0])
     sigma = horizon_spread_m(spread_mps, windows.step_s)
     log_density = (-(distance**2) / (2 * sigma**2) - np.log(2 * math.pi * sigma**2)).sum(-1)
     with np.errstate(divide="ignore"):
