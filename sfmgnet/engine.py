@@ -278,10 +278,11 @@ class Engine:
         self.path_calls["onnxruntime"] += 1
         return tuple(self.session.run(list(OUTPUT_NAMES), batch))
 
-    def _map_calls(self, run: Callable[[list[int]], Any], chunks: list[list[int]]
-                   ) -> list[Any]:
-        """``run`` on every chunk, ``parallel_calls`` at a time when there are several."""
-        if self._pool is not None and len(chunks) > 1:
+    def _map_calls(self, run: Callable[[list[int]], Any], chunks: list[list[int]],
+                   parallel: bool = True) -> list[Any]:
+        """``run`` on every chunk, ``parallel_calls`` at a time when there are several (unless
+        not ``parallel``: then one after the other on the calling thread)."""
+        if parallel and self._pool is not None and len(chunks) > 1:
             return list(self._pool.map(run, chunks))
         return [run(chunk) for chunk in chunks]
 
@@ -321,21 +322,22 @@ class Engine:
                 full[rows[real], slots[real]] = part[real]
         return results
 
-    def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON
-                ) -> list[ScenePrediction]:
+    def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON,
+                parallel: bool = True) -> list[ScenePrediction]:
         """Predict every scene; scenes of similar size share a padded call, and the calls of a
-        large batch run ``parallel_calls`` at a time."""
+        large batch run ``parallel_calls`` at a time (``parallel`` False: all on the calling
+        thread, for a caller that runs several predicts at once itself)."""
         if not scenes:
             return []
         for i, scene in enumerate(scenes):  # errors name the caller's index, not a chunk's
             _check_scene(i, scene, self.window_steps)
-        chunks = chunk_scenes([scene.n_agents for scene in scenes], self.parallel_calls,
-                              self.max_batch_agents)
+        chunks = chunk_scenes([scene.n_agents for scene in scenes],
+                              self.parallel_calls if parallel else 1, self.max_batch_agents)
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
             return self.run_padded(_padded([scenes[i] for i in chunk], module_mask))
 
-        outputs = self._map_calls(run, chunks)
+        outputs = self._map_calls(run, chunks, parallel)
         results: list[ScenePrediction | None] = [None] * len(scenes)
         for chunk, (positions, velocities, forces) in zip(chunks, outputs, strict=True):
             for j, i in enumerate(chunk):
