@@ -12,7 +12,7 @@ paths:
       tags:
       - sessions
       summary: Send one scene snapshot; get every agent's predicted horizon
-      operationId: post_snapshot_v1_sessions__session_id__snapshots_post
+      operationId: post_snapshot
       parameters:
       - name: session_id
         in: path
@@ -261,7 +261,7 @@ paths:
       tags:
       - sessions
       summary: Tracks, last timestamp and goal hypotheses
-      operationId: get_session_v1_sessions__session_id__get
+      operationId: get_session
       parameters:
       - name: session_id
         in: path
@@ -347,8 +347,8 @@ paths:
     delete:
       tags:
       - sessions
-      summary: Forget a session
-      operationId: delete_session_v1_sessions__session_id__delete
+      summary: Forget a session (its event streams end)
+      operationId: delete_session
       parameters:
       - name: session_id
         in: path
@@ -433,7 +433,7 @@ paths:
       - sessions
       summary: The session's snapshots as they are applied (server-sent events, for
         the viewer)
-      operationId: session_events_v1_sessions__session_id__events_get
+      operationId: session_events
       parameters:
       - name: session_id
         in: path
@@ -446,8 +446,10 @@ paths:
         description: 1-64 of A-Z a-z 0-9 . _ ~ -
       responses:
         '200':
-          description: 'one `snapshot` event per applied snapshot: `observed` positions,
-            `groups`, the session''s `obstacles`, `plans` and the `prediction` answered'
+          description: 'first the session''s recent `snapshot` events (up to 60),
+            then one per applied snapshot: `observed` positions, `groups`, the session''s
+            `obstacles`, `plans` and the `prediction` answered; a `closed` event (`reason`:
+            deleted, expired, restarted) ends it'
           content:
             text/event-stream:
               schema:
@@ -500,6 +502,22 @@ paths:
                     detail: 'agents[0].position: 16.2 m/s since agent ''a'' was last
                       seen, more than 15.0 m/s'
                     instance: /v1/...
+        '429':
+          description: 'Too many event streams: This API key has as many event streams
+            open as it may'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/ProblemDetails'
+              examples:
+                too-many-streams:
+                  summary: Too many event streams
+                  value:
+                    type: https://sfmgnet.invalid/problems/too-many-streams
+                    title: Too many event streams
+                    status: 429
+                    detail: this API key already has 16 event streams open (max_event_streams_per_key)
+                    instance: /v1/...
         '503':
           description: 'Session store unavailable: The shared session store did not
             answer; nothing changed; Event streams full: The server serves as many
@@ -531,7 +549,7 @@ paths:
       tags:
       - prediction
       summary: 'Stateless: each agent brings its own history'
-      operationId: predict_v1_predict_post
+      operationId: predict
       requestBody:
         content:
           application/json:
@@ -860,8 +878,8 @@ paths:
     post:
       tags:
       - prediction
-      summary: Score many scenes in one batched engine call
-      operationId: batch_v1_batch_post
+      summary: Score many scenes
+      operationId: batch
       requestBody:
         content:
           application/json:
@@ -978,8 +996,8 @@ paths:
     get:
       tags:
       - model
-      summary: The model card
-      operationId: get_model_v1_model_get
+      summary: The model card, what this process loaded and its limits
+      operationId: get_model
       responses:
         '200':
           description: Successful Response
@@ -988,7 +1006,7 @@ paths:
               schema:
                 additionalProperties: true
                 type: object
-                title: Response Get Model V1 Model Get
+                title: Response Get Model
         '401':
           description: 'Unauthorized: No valid API key (only when keys are configured)'
           content:
@@ -1024,8 +1042,8 @@ paths:
     get:
       tags:
       - operations
-      summary: The process is up
-      operationId: healthz_healthz_get
+      summary: The process is up (liveness)
+      operationId: healthz
       responses:
         '200':
           description: Successful Response
@@ -1035,13 +1053,13 @@ paths:
                 additionalProperties:
                   type: string
                 type: object
-                title: Response Healthz Healthz Get
+                title: Response Healthz
   /readyz:
     get:
       tags:
       - operations
-      summary: The model is loaded and warmed up
-      operationId: readyz_readyz_get
+      summary: The model is loaded and warmed up and the session store answers
+      operationId: readyz
       responses:
         '200':
           description: Successful Response
@@ -1069,7 +1087,7 @@ paths:
       tags:
       - operations
       summary: Prometheus metrics
-      operationId: metrics_metrics_get
+      operationId: metrics
       responses:
         '200':
           description: Successful Response
@@ -1529,7 +1547,10 @@ components:
           type: array
           minItems: 1
           title: History
-          description: '[[t, x, y], ...], t [s] increasing, positions [m]'
+          description: '[[t, x, y], ...], t [s] increasing, positions [m]. Of a longer
+            history the most recent 36 points are used (as many as a session keeps
+            of a track); more than the service''s max_history_points (GET /v1/model)
+            is refused'
       additionalProperties: false
       type: object
       required:

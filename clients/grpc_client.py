@@ -51,7 +51,8 @@ class GrpcPredictorClient:
                                 timeout=self.timeout_s, metadata=self.metadata)
 
     def stream_session(self, session_id: str, snapshots: Iterable[dict[str, Any]]
-                       ) -> Iterator[pb.Prediction]:
-        """Send snapshots as they come; yields one prediction per snapshot, in order."""
+                       ) -> Iterator[pb.StreamReply]:
+        """Send snapshots as they come; yields one reply per snapshot, in order: its
+        ``prediction``, or the ``error`` that refused it (the stream goes on)."""
         return self.stub.StreamSession((snapshot_message(session_id, s) for s in snapshots),
                                        metadata=self.metadata)

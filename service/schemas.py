@@ -16,6 +16,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import HORIZON_STEPS, MAX_MODES, MODULE_NAMES, PREDICTED_FORCES
@@ -39,6 +40,13 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+def field_error(field: str, reason: str) -> PydanticCustomError:
+    """A cross-field rule's refusal that names its field (``plans[0].trajectory``), relative
+    to the model the rule checks; service/core/errors.py ``validation_error`` puts the two
+    together (``scenes[1].plans[0].trajectory``)."""
+    return PydanticCustomError("field_rule", "{reason}", {"field": field, "reason": reason})
+
+
 class Circle(Strict):
     center: Point
     radius: Annotated[StrictFloat, Field(gt=0, allow_inf_nan=False,
@@ -54,7 +62,8 @@ class ObstaclesIn(Strict):
     def _segments_have_length(self) -> ObstaclesIn:
         for i, (a, b) in enumerate(self.segments):
             if a == b:
-                raise ValueError(f"segments[{i}] is degenerate: both end points are {list(a)}")
+                raise field_error(f"segments[{i}]", "degenerate: both end points are "
+                                  f"{list(a)}")
         return self
 
 
@@ -125,18 +134,19 @@ class SceneFields(Strict):
             for i, plan in enumerate(plans):
                 where = f"{name}[{i}]"
                 if plan.id not in now:
-                    raise ValueError(f"{where}.id: unknown agent id {plan.id!r}")
+                    raise field_error(f"{where}.id", f"unknown agent id {plan.id!r}")
                 if plan.id in seen:
-                    raise ValueError(f"{where}.id: agent {plan.id!r} has two plans")
+                    raise field_error(f"{where}.id", f"agent {plan.id!r} has two plans")
                 seen.add(plan.id)
                 if len(plan.trajectory) != self.horizon_steps:
-                    raise ValueError(f"{where}.trajectory: {len(plan.trajectory)} positions, "
-                                     f"expected horizon_steps = {self.horizon_steps}")
+                    raise field_error(f"{where}.trajectory", f"{len(plan.trajectory)} "
+                                      f"positions, expected horizon_steps = "
+                                      f"{self.horizon_steps}")
                 speeds = plan_speeds_mps(np.asarray(now[plan.id]),
                                          np.asarray(plan.trajectory))
                 if (fast := np.flatnonzero(speeds > MAX_SPEED_MPS)).size:
-                    raise ValueError(f"{where}.trajectory: {speeds[fast[0]]:.3g} m/s into "
-                                     f"position {fast[0]}, more than {MAX_SPEED_MPS:g} m/s")
+                    raise field_error(f"{where}.trajectory", f"{speeds[fast[0]]:.3g} m/s into "
+                                      f"position {fast[0]}, more than {MAX_SPEED_MPS:g} m/s")
 
     def _check_groups(self, ids: list[str]) -> None:
         known = set(ids)  # unique: each request's own ``agents`` validator checks it
@@ -144,10 +154,10 @@ class SceneFields(Strict):
         for g, members in enumerate(self.groups):
             for member in members:
                 if member not in known:
-                    raise ValueError(f"groups[{g}]: unknown agent id {member!r}")
+                    raise field_error(f"groups[{g}]", f"unknown agent id {member!r}")
                 if member in seen:
-                    raise ValueError(f"groups[{g}]: agent {member!r} is already in "
-                                     f"groups[{seen[member]}]")
+                    raise field_error(f"groups[{g}]", f"agent {member!r} is already in "
+                                      f"groups[{seen[member]}]")
                 seen[member] = g
 
 
@@ -187,17 +197,20 @@ class SnapshotRequest(SceneFields):
 class HistoryAgent(Strict):
     id: AgentId
     history: list[tuple[Timestamp, Coordinate, Coordinate]] = Field(
-        min_length=1, description="[[t, x, y], ...], t [s] increasing, positions [m]")
+        min_length=1, description=(
+            "[[t, x, y], ...], t [s] increasing, positions [m]. Of a longer history the most "
+            "recent 36 points are used (as many as a session keeps of a track); more than the "
+            "service's max_history_points (GET /v1/model) is refused"))
 
     @model_validator(mode="after")
     def _increasing(self) -> HistoryAgent:
         for (t0, x0, y0), (t1, x1, y1) in itertools.pairwise(self.history):
             if t1 <= t0:
-                raise ValueError(f"history of {self.id!r}: times must increase")
+                raise field_error("history", f"history of {self.id!r}: times must increase")
             speed = math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
             if speed > MAX_SPEED_MPS:
-                raise ValueError(f"history of {self.id!r}: {speed:.3g} m/s between t = {t0} and "
-                                 f"t = {t1}, more than {MAX_SPEED_MPS} m/s")
+                raise field_error("history", f"history of {self.id!r}: {speed:.3g} m/s between "
+                                  f"t = {t0} and t = {t1}, more than {MAX_SPEED_MPS} m/s")
         return self
 
 
@@ -213,7 +226,8 @@ class PredictRequest(SceneFields):
         if self.timestamp is not None:
             late = [a.id for a in self.agents if a.history[-1][0] > self.timestamp]
             if late:
-                raise ValueError(f"agents {', '.join(late)}: history after timestamp")
+                raise field_error("timestamp", f"before the last history time of agents "
+                                  f"{', '.join(late)}")
         self._check_plans({a.id: (a.history[-1][1], a.history[-1][2]) for a in self.agents})
         return self
 

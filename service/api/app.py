@@ -4,6 +4,7 @@ its own module: service/core/ (the work), service/api/routes/ (REST), service/gr
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -26,10 +27,12 @@ from service.api.problems import (
 from service.api.routes import operations, prediction, sessions, viewer
 from service.core.allocator import raise_malloc_thresholds
 from service.core.auth import ApiKeys
-from service.core.dataplane import PredictionService
+from service.core.dataplane import DataPlane
 from service.core.errors import ServiceError
+from service.core.limits import Limits
 from service.core.metrics import ServiceMetrics
 from service.core.redis_store import RedisSessionStore
+from service.core.session_events import SessionEvents
 from service.core.sessions import MemorySessionStore, SessionStore
 from service.core.settings import Settings, resolve_settings
 from sfmgnet.cpus import allowed_cpus, set_thread_cpus
@@ -73,8 +76,10 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     """The service. ``engine`` may be given (tests share one); else it loads at startup."""
     settings = settings or Settings()
     store = session_store(settings)
-    service = PredictionService(store, settings.max_agents, engine)
-    metrics = ServiceMetrics(store, lambda: service.loaded)
+    service = DataPlane(store, Limits.of(settings),
+                        SessionEvents(settings.max_event_streams,
+                                      settings.max_event_streams_per_key), engine)
+    metrics = ServiceMetrics(store, service)
     service.on_engine_call = metrics.engine_call_done
     api_keys = ApiKeys(settings.api_keys)
 
@@ -88,14 +93,17 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         if settings.engine_cpu is not None:
             service.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
         grpc_server = None
+        watch = asyncio.create_task(service.readiness.watch())
         try:
             if settings.grpc_port is not None:
                 from service.grpc.server import start_grpc
 
-                grpc_server = await start_grpc(service, api_keys, settings.grpc_address)
+                grpc_server = await start_grpc(service, api_keys, settings.grpc_address,
+                                               settings.max_body_bytes)
                 logger.info("gRPC on %s", settings.grpc_address)
             yield
         finally:
+            watch.cancel()
             if grpc_server is not None:
                 await grpc_server.stop(grace=5)
             await service.close()

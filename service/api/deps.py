@@ -7,13 +7,13 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from service.core.auth import ApiKeys
-from service.core.dataplane import PredictionService
+from service.core.dataplane import DataPlane
 
 # Both are ``async def`` although they await nothing: FastAPI runs a plain ``def`` dependency
 # in its thread pool, two thread hops per request (0.4 ms of a 20-agent snapshot, measured).
 
 
-async def prediction_service(request: Request) -> PredictionService:
+async def data_plane(request: Request) -> DataPlane:
     return request.app.state.service
 
 
@@ -23,7 +23,7 @@ async def caller(request: Request) -> str:
     return keys.owner(request.headers.get("authorization"))
 
 
-Service = Annotated[PredictionService, Depends(prediction_service)]
+Service = Annotated[DataPlane, Depends(data_plane)]
 Owner = Annotated[str, Depends(caller)]
 #: For routes that check the key but keep nothing per owner.
 AUTHORIZED = [Depends(caller)]

@@ -1,64 +1,113 @@
-"""How the routes read and write JSON: orjson both ways."""
+"""How the routes read and write JSON, off the event loop: a body is parsed (orjson, in parts)
+and validated against its model on a worker thread, an answer written (orjson, from the
+engine's arrays, in parts) on one too, so a 4 MiB body or a 50 MB answer never holds the loop;
+and a request whose client goes away is cancelled, its engine work dropped
+(service/core/dataplane.py)."""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
 from collections.abc import Callable, Coroutine
 from typing import Any
 
-import orjson
 from fastapi import Request, Response
+from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
+from pydantic import BaseModel, ValidationError
 
-from service.core import scenes_in as inference
-from service.core.errors import UNSUPPORTED_MEDIA_TYPE, ServiceError
+from service.core import json_parse
+from service.core.answers import answer_json
+from service.core.errors import CLIENT_CLOSED, UNSUPPORTED_MEDIA_TYPE, ServiceError
 
 
-class _OrjsonRequest(Request):
-    """A request whose JSON body orjson parses (a 1000-agent batch: 4.8 ms instead of the
-    stdlib's 7.8). Bodies orjson refuses go to the stdlib parser, so NaN and Infinity literals
-    still reach validation, which names the field, and broken JSON gets FastAPI's usual 422."""
+def validated_body(model: type[BaseModel], body: bytes) -> BaseModel:
+    """(On a worker thread.) ``body`` parsed (in parts, service/api/json_parse.py) and
+    validated as ``model``.
+
+    Raises:
+        RequestValidationError: with pydantic's errors located in the body, or the JSON one.
+    """
+    try:
+        return model.model_validate(json_parse.loads(body))
+    except json.JSONDecodeError as error:
+        raise RequestValidationError([{"type": "json_invalid", "loc": ("body", error.pos),
+                                       "msg": "JSON decode error",
+                                       "ctx": {"error": error.msg}}]) from None
+    except ValidationError as error:
+        raise RequestValidationError(
+            [{**e, "loc": ("body", *e["loc"])} for e in error.errors(include_url=False)]
+        ) from None
+
+
+class _ValidatedRequest(Request):
+    """A request whose body was validated before the route's handler reads it: FastAPI's own
+    validation then finds the model instance and takes it as it is."""
+
+    validated: BaseModel | None = None
 
     async def json(self) -> Any:
-        if not hasattr(self, "_json"):
-            body = await self.body()
-            try:
-                self._json = orjson.loads(body)
-            except orjson.JSONDecodeError:
-                try:
-                    self._json = json.loads(body)
-                except UnicodeDecodeError as error:  # FastAPI would answer a bare 400
-                    raise json.JSONDecodeError(f"not UTF-8 ({error.reason})", "",
-                                               error.start) from None
-        return self._json
+        return self.validated
 
 
 class OrjsonRoute(APIRoute):
-    """Routes whose bodies are parsed by :class:`_OrjsonRequest`. A route that takes a body
+    """Routes whose bodies are validated on a worker thread (:func:`validated_body`) and
+    whose requests are cancelled when their client disconnects. A route that takes a body
     refuses one not declared ``application/json`` with 415; this is checked here, after
     routing, so a method a route does not take is routing's 405 whatever its body."""
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
-        takes_body = self.body_field is not None
+        model = self.body_field.field_info.annotation if self.body_field is not None else None
 
         async def route(request: Request) -> Response:
-            if takes_body:
-                media = request.headers.get("content-type", "").split(";")[0].strip().lower()
-                if media != "application/json":
-                    raise ServiceError(UNSUPPORTED_MEDIA_TYPE, "content-type must be "
-                                       f"application/json, got {media or 'none'}")
-            return await handler(_OrjsonRequest(request.scope, request.receive))
+            validated_request = _ValidatedRequest(request.scope, request.receive)
+            if model is None:
+                return await handler(validated_request)
+            media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+            if media != "application/json":
+                raise ServiceError(UNSUPPORTED_MEDIA_TYPE, "content-type must be "
+                                   f"application/json, got {media or 'none'}")
+            body = await validated_request.body()
+            validated_request.validated = await asyncio.to_thread(validated_body, model, body)
+            return await until_disconnected(handler(validated_request),
+                                            validated_request.receive)
 
         return route
 
 
-def json_body(body: dict[str, Any]) -> Response:
-    """A response body built as a dict (see :func:`service.core.scenes_in.agents_out`) as JSON.
+async def until_disconnected(work: Coroutine[Any, Any, Response], receive: Any) -> Response:
+    """``work``'s response, or, when the client disconnects first, ``work`` cancelled (its
+    engine work dropped) and CLIENT_CLOSED raised (an answer nobody reads, for the metrics).
+    The request's body is read already: the next message ``receive`` gives is the disconnect.
+    """
+    task = asyncio.ensure_future(work)
+    watch = asyncio.ensure_future(_disconnect(receive))
+    try:
+        await asyncio.wait({task, watch}, return_when=asyncio.FIRST_COMPLETED)
+        if task.done():
+            return task.result()
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        raise ServiceError(CLIENT_CLOSED, CLIENT_CLOSED.example)
+    finally:
+        watch.cancel()
+        task.cancel()  # when this one is cancelled itself (nothing if done)
+
+
+async def _disconnect(receive: Any) -> None:
+    while (await receive())["type"] != "http.disconnect":
+        pass
+
+
+async def json_response(answer: Any) -> Response:
+    """A typed answer (service/core/answers.py) as JSON, written on a worker thread.
 
     Returning pydantic models let FastAPI dump them to Python objects, validate them again and
     encode them with the stdlib json: 7 ms of a 20-agent snapshot and most of a batch. The
-    bodies are built in the models' shape instead (a test validates them against the models,
-    which the routes' ``response_model`` still documents) and written by orjson.
-    """
-    return Response(inference.json_bytes(body), media_type="application/json")
+    answers are typed in the models' shape instead (a test holds them equal, and validates
+    answers against the models, which the routes' ``response_model`` still documents)."""
+    return Response(await asyncio.to_thread(answer_json, answer),
+                    media_type="application/json")

@@ -106,6 +106,10 @@ NOT_FOUND = ErrorKind("not-found", "Not found", 404, "NOT_FOUND", "Not Found",
 METHOD_NOT_ALLOWED = ErrorKind("method-not-allowed", "Method not allowed", 405,
                                "UNIMPLEMENTED", "Method Not Allowed",
                                "The route does not take this method")
+CLIENT_CLOSED = ErrorKind("client-closed-request", "Client closed request", 499, "CANCELLED",
+                          "the client went away before the answer; its work was dropped",
+                          "Never seen by a client: the request's work stopped when it left "
+                          "(counted in the metrics under this status)")
 INTERNAL = ErrorKind("internal-error", "Internal error", 500, "INTERNAL",
                      "the server failed to answer; the error is logged",
                      "A bug: logged and answered without a traceback")
@@ -124,7 +128,7 @@ KINDS: Mapping[str, ErrorKind] = {kind.slug: kind for kind in (
     INVALID_REQUEST, LIMIT_EXCEEDED, OVER_WORK_BUDGET, REQUEST_TOO_LARGE, UNSUPPORTED_MEDIA_TYPE,
     UNAUTHORIZED, SESSION_NOT_FOUND, FRAME_MISMATCH, STALE_SNAPSHOT, DESTINATIONS_CHANGED,
     TOO_MANY_STREAMS, NOT_READY, STORE_UNAVAILABLE, SESSION_BUSY, STREAMS_FULL, NOT_FOUND,
-    METHOD_NOT_ALLOWED, INTERNAL)}
+    METHOD_NOT_ALLOWED, CLIENT_CLOSED, INTERNAL)}
 
 
 @dataclass(frozen=True)

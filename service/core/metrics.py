@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 from prometheus_client import (
@@ -13,7 +13,7 @@ from prometheus_client import (
     Histogram,
     generate_latest,
 )
-from prometheus_client.core import CounterMetricFamily
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 
 from service.core.sessions import SessionStore
 
@@ -34,26 +34,32 @@ class _EvictionCollector:
         yield family
 
 
-class _EnginePathCollector:
-    """``sfmgnet_engine_calls_total`` by the path that served them (compiled, onnxruntime)."""
+class _PlaneCollector:
+    """What the data plane counts, read when scraped: ``sfmgnet_engine_calls_total`` by the
+    path that served them (compiled, onnxruntime), ``sfmgnet_engine_dropped_scenes_total``
+    (of requests cancelled before their engine calls ran) and ``sfmgnet_event_streams``."""
 
-    def __init__(self, engine_of: Callable[[], Any]) -> None:
-        self.engine_of = engine_of
+    def __init__(self, plane: Any) -> None:
+        self.plane = plane
 
-    def collect(self) -> Iterator[CounterMetricFamily]:
+    def collect(self) -> Iterator[CounterMetricFamily | GaugeMetricFamily]:
         family = CounterMetricFamily("sfmgnet_engine_calls", "engine calls by the path that "
                                      "served them", labels=["path"])
-        engine = self.engine_of()
-        for path, count in (getattr(engine, "path_calls", None) or {}).items():
+        for path, count in (getattr(self.plane.loaded, "path_calls", None) or {}).items():
             family.add_metric([path], count)
         yield family
+        yield CounterMetricFamily("sfmgnet_engine_dropped_scenes", "engine scenes of "
+                                  "cancelled requests never run",
+                                  value=self.plane.dropped_scenes)
+        yield GaugeMetricFamily("sfmgnet_event_streams", "viewer event streams open",
+                                value=self.plane.events.open_streams)
 
 
 class ServiceMetrics:
-    """Requests by route and status, their latency, engine time and batching, live
-    sessions and evictions."""
+    """Requests by route and status, their latency, engine time and batching, dropped engine
+    work, live sessions and evictions, open event streams (``plane``: the data plane)."""
 
-    def __init__(self, store: SessionStore, engine_of: Callable[[], Any]) -> None:
+    def __init__(self, store: SessionStore, plane: Any) -> None:
         self.registry = CollectorRegistry()
         self.requests = Counter("sfmgnet_requests", "HTTP requests",
                                 ["route", "method", "status"], registry=self.registry)
@@ -70,7 +76,7 @@ class ServiceMetrics:
         self.sessions = Gauge("sfmgnet_sessions", "live sessions (-1: the store did not "
                               "answer)", registry=self.registry)
         self.registry.register(_EvictionCollector(store))
-        self.registry.register(_EnginePathCollector(engine_of))
+        self.registry.register(_PlaneCollector(plane))
 
     def engine_call_done(self, seconds: float, _scenes: int, n_requests: int) -> None:
         self.inference.observe(seconds)

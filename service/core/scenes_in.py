@@ -1,34 +1,42 @@
-"""From validated requests to engine scenes and back to response bodies.
+"""From validated requests to the engine's scenes: tracks from histories, the scene of each
+request, and its variants (one copy per mode and per candidate plan, all in one engine call).
 
-No physics here: resampling is :mod:`sfmgnet.tracks`, goals are :mod:`sfmgnet.goals`, the
-rollout is the exported graph run by :mod:`sfmgnet.engine`. This module only arranges data.
+No physics here: resampling is :mod:`sfmgnet.tracks`, goals are :mod:`sfmgnet.goals`, a
+plan's horizon is :mod:`sfmgnet.plans`, the rollout is the exported graph run by
+:mod:`sfmgnet.engine`. This module only arranges data; the way back is
+:mod:`service.core.scenes_out`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
-from collections.abc import Collection, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
-import orjson
 
-from service.schemas import GoalOut, ModelInfo, ObstaclesIn, PlanIn
+from service.core.errors import invalid
+from service.schemas import ObstaclesIn, PlanIn, PredictRequest, SceneFields
 from sfmgnet.contract import (
     ANNOTATION_STEP_S,
     GOAL_DISTANCE_M,
     HEADING_SPAN_S,
     HORIZON_STEPS,
     MODULE_NAMES,
-    PREDICTED_FORCES,
 )
-from sfmgnet.engine import SceneInput, ScenePrediction
+from sfmgnet.engine import SceneInput
 from sfmgnet.goals.modes import GoalModes, ModeCalibration, goal_modes, mode_candidates
 from sfmgnet.goals.tracker import GoalEstimate
-from sfmgnet.plans import full_horizon_plan, plan_clearance
+from sfmgnet.plans import full_horizon_plan
 from sfmgnet.tracks import MIN_OBSERVATIONS, heading_directions, resample_windows
+
+#: Observations of a track a scene is built from, its most recent: enough for the default
+#: model's 2.8 s window (29 positions at 0.1 s) at any rate down to 0.1 s between
+#: observations, with a margin for jitter. A session keeps as many per track; a stateless
+#: request's longer histories are trimmed to them, so the goal estimate's work per track is
+#: bounded too.
+HISTORY_LIMIT = 36
 
 
 @dataclass(frozen=True)
@@ -42,6 +50,19 @@ class Track:
     @property
     def ready(self) -> bool:
         return len(self.times_s) >= MIN_OBSERVATIONS
+
+
+def tracks_from(ids: Sequence[str], histories: Sequence[Sequence[Sequence[float]]]
+                ) -> list[Track]:
+    """Tracks of ``histories`` ([t, x, y] rows), each its last ``HISTORY_LIMIT``
+    observations, all converted in one array: each track's times and positions are views."""
+    kept = [history[-HISTORY_LIMIT:] for history in histories]
+    lengths = [len(history) for history in kept]
+    rows = np.array(list(itertools.chain.from_iterable(kept)), dtype=np.float64).reshape(-1, 3)
+    times, points = rows[:, 0].copy(), rows[:, 1:].copy()
+    ends = itertools.accumulate(lengths)
+    return [Track(agent_id, times[end - n:end], points[end - n:end])
+            for agent_id, n, end in zip(ids, lengths, ends, strict=True)]
 
 
 def module_mask(modules: Sequence[str]) -> tuple[float, ...]:
@@ -71,6 +92,18 @@ class SceneRequest:
     plans: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
+def scene_request(tracks: Sequence[Track], now_s: float, body: SceneFields,
+                  estimate: GoalEstimate | None) -> SceneRequest | None:
+    """The ready tracks of ``tracks`` (``estimate`` has a row for each of ``tracks``) as a
+    scene to build, or None if none is ready."""
+    rows = [i for i, t in enumerate(tracks) if t.ready]
+    if not rows:
+        return None
+    sub = None if estimate is None else estimate.take(rows)
+    return SceneRequest([tracks[i] for i in rows], now_s, body.groups, body.obstacles, sub,
+                        plan_arrays(body.plans))
+
+
 def plan_arrays(plans: Sequence[PlanIn], replaced: Sequence[PlanIn] = ()
                 ) -> dict[str, np.ndarray]:
     """Validated plans as the graph's full-horizon arrays by agent id; ``replaced`` (a
@@ -79,13 +112,17 @@ def plan_arrays(plans: Sequence[PlanIn], replaced: Sequence[PlanIn] = ()
     return {i: full_horizon_plan(np.asarray(plan.trajectory)) for i, plan in merged.items()}
 
 
-def planned_tracks(tracks: Sequence[Track], planned: Sequence[str]) -> list[Track]:
+def plan_ids(body: SceneFields) -> set[str]:
+    """Every agent with a plan in the request or one of its candidates."""
+    return {p.id for p in body.plans} | {p.id for c in body.candidates for p in c.plans}
+
+
+def planned_tracks(tracks: Sequence[Track], planned: Sequence[str] | set[str]) -> list[Track]:
     """``tracks`` with each planned agent ready however little it was seen: one observed once
     gets a second, at rest 0.4 s before (its plan, not its past, moves it)."""
-    ids = set(planned)
     out = []
     for track in tracks:
-        if track.id in ids and len(track.times_s) < MIN_OBSERVATIONS:
+        if track.id in planned and len(track.times_s) < MIN_OBSERVATIONS:
             track = Track(track.id, np.concatenate([track.times_s - ANNOTATION_STEP_S,
                                                     track.times_s]),
                           np.concatenate([track.positions, track.positions]))
@@ -104,17 +141,18 @@ def with_plans(scene: SceneInput, tracks: Sequence[Track], plans: dict[str, np.n
     return dataclasses.replace(scene, plan=plan, plan_mask=plan_mask)
 
 
-def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
-                 window_steps: int) -> list[SceneInput]:
-    """The engine's scenes, every track of every scene resampled in one call onto the
-    graph's window of ``window_steps`` positions at 0.1 s.
+def build_scenes(requests: Sequence[SceneRequest | None], goal_source: str,
+                 window_steps: int) -> list[SceneInput | None]:
+    """The engine's scene of each request (None stays None), every track of every scene
+    resampled in one call onto the graph's window of ``window_steps`` positions at 0.1 s.
 
     The goal point lies ``GOAL_DISTANCE_M`` along the goal direction: the IMM's e_α where
     ``goal_source`` is "imm" and the tracker has it, else the observed heading.
     """
-    tracks = [t for r in requests for t in r.tracks]
+    present = [r for r in requests if r is not None]
+    tracks = [t for r in present for t in r.tracks]
     if not tracks:
-        return []
+        return [None] * len(requests)
     # Right-aligned (n_tracks, longest) arrays, filled in one scatter: row i's last
     # len(track i) columns are its observations.
     lengths = np.array([len(t.times_s) for t in tracks])
@@ -127,11 +165,15 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
     times[row, column] = np.concatenate([t.times_s for t in tracks])
     positions[row, column] = np.concatenate([t.positions for t in tracks])
     known[row, column] = True
-    now = np.repeat([r.now_s for r in requests], [len(r.tracks) for r in requests])
+    now = np.repeat([r.now_s for r in present], [len(r.tracks) for r in present])
     windows = resample_windows(times, positions, known, now, window_steps)
     directions = heading_directions(times, positions, known, now, HEADING_SPAN_S[goal_source])
-    scenes, start = [], 0
+    scenes: list[SceneInput | None] = []
+    start = 0
     for request in requests:
+        if request is None:
+            scenes.append(None)
+            continue
         stop = start + len(request.tracks)
         window, direction = windows[start:stop], directions[start:stop]
         start = stop
@@ -149,15 +191,6 @@ def build_scenes(requests: Sequence[SceneRequest], goal_source: str,
     return scenes
 
 
-@dataclass(frozen=True)
-class SceneModes:
-    """A scene's M futures per agent: ``predictions[m]`` is the rollout of every agent toward
-    its own m-th mode (``modes.goal_points[:, m]``)."""
-
-    modes: GoalModes
-    predictions: Sequence[ScenePrediction]
-
-
 def mode_scenes(scene: SceneInput, estimate: GoalEstimate, n_modes: int,
                 calibration: ModeCalibration) -> tuple[list[SceneInput], GoalModes]:
     """The M copies of ``scene`` whose agents head for their m-th mode (sfmgnet.goals.modes
@@ -171,156 +204,46 @@ def mode_scenes(scene: SceneInput, estimate: GoalEstimate, n_modes: int,
         modes
 
 
-def modes_out(found: SceneModes | None, row: int, horizon: int
-              ) -> tuple[list[dict[str, Any]] | None, float | None]:
-    """The ``modes`` and ``mode_remainder`` of a scene's ready agent ``row``."""
-    if found is None:
-        return None, None
-    out = []
-    for m, prediction in enumerate(found.predictions):
-        forces = prediction.forces[row, :horizon]
-        out.append({"probability": float(found.modes.probabilities[row, m]),
-                    "trajectory": prediction.positions[row, :horizon],
-                    "forces": {name: np.ascontiguousarray(forces[:, k])
-                               for k, name in enumerate(PREDICTED_FORCES)}})
-    return out, float(found.modes.remainder[row])
+@dataclass(frozen=True)
+class SceneVariants:
+    """``scenes`` in call order: the scene, its mode copies, its candidate copies.
 
-
-def goals_out(estimate: GoalEstimate | None, n_tracks: int) -> list[dict[str, Any] | None]:
-    """The reported goal ({position, direction, probability}, as :class:`GoalOut`) of each of
-    ``n_tracks`` rows of ``estimate``: None where the tracker is not ready, or lost the track
-    numerically (a value that is not finite)."""
-    if estimate is None:
-        return [None] * n_tracks
-    position, direction = estimate.goal_most_likely, estimate.direction
-    probability = estimate.probability
-    usable = (estimate.ready & np.isfinite(position).all(-1) & np.isfinite(direction).all(-1)
-              & np.isfinite(probability))
-    return [{"position": p, "direction": d, "probability": q} if ok else None
-            for ok, p, d, q in zip(usable.tolist(), position.tolist(), direction.tolist(),
-                                   probability.tolist(), strict=True)]
-
-
-def goal_out(estimate: GoalEstimate | None, row: int) -> GoalOut | None:
-    """:func:`goals_out` of one row, as the model."""
-    if estimate is None:
-        return None
-    goal = goals_out(estimate.take(slice(row, row + 1)), 1)[0]
-    return None if goal is None else GoalOut(**goal)
-
-
-def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, horizon: int,
-               estimate: GoalEstimate | None, found_modes: SceneModes | None = None,
-               planned: Collection[str] = (), with_forces: bool = True
-               ) -> list[dict[str, Any]]:
-    """The response's agents (:class:`AgentPrediction` bodies), in ``tracks`` order: the ready
-    ones are the rows of ``prediction`` in order, the others warming up; ``with_forces``
-    False: trajectories only (a candidate's agents).
-
-    Trajectories and forces stay numpy views, for :func:`json_bytes` to write straight from
-    the arrays: turning a 1000-agent batch into Python floats alone took 20 ms.
-
-    Raises:
-        RuntimeError: the engine returned a value that is not finite, or not one row per
-            ready track (a bug, never sent).
+    Attributes:
+        modes: the mode goals of the scene's agents, or None (one future).
+        candidate_plans: the planned ids of each candidate, in the request's order.
     """
-    every = [prediction, *(found_modes.predictions if found_modes else ())]
-    if any(p is not None and not (np.isfinite(p.positions).all() and np.isfinite(p.forces).all())
-           for p in every):
-        raise RuntimeError("the engine returned non-finite positions or forces")
-    goals = goals_out(estimate, len(tracks))
-    ready = sum(track.ready for track in tracks)
-    answered = 0 if prediction is None else len(prediction.positions)
-    if answered != ready:
-        raise RuntimeError(f"the engine answered {answered} agents for {ready} ready tracks")
-    rows: Iterator[tuple[np.ndarray, tuple[np.ndarray, ...] | None]] = iter(())
-    if prediction is not None:
-        # Row views of C-contiguous (A, h, 2) arrays, as orjson writes arrays; iterating an
-        # array makes its row views in C (a 1000-agent batch: 1.5 ms less than indexing).
-        positions = np.ascontiguousarray(prediction.positions[:, :horizon])
-        if with_forces:
-            by_force = [np.ascontiguousarray(prediction.forces[:, :horizon, k])
-                        for k in range(len(PREDICTED_FORCES))]
-            rows = zip(positions, zip(*by_force, strict=True), strict=True)
-        else:
-            rows = ((trajectory, None) for trajectory in positions)
-    out, row = [], 0
-    for track, goal in zip(tracks, goals, strict=True):
-        if not track.ready:
-            out.append(warming_up(track.id, len(track.times_s)))
-            continue
-        trajectory, forces = next(rows)
-        if track.id in planned:  # its plan, as the rollout followed it
-            out.append(_agent(track.id, "planned", None, trajectory, None, goal))
-            row += 1
-            continue
-        agent = _agent(track.id, "predicted", None, trajectory,
-                       None if forces is None else dict(zip(PREDICTED_FORCES, forces,
-                                                            strict=True)), goal)
-        if found_modes is not None:
-            agent["modes"], agent["mode_remainder"] = modes_out(found_modes, row, horizon)
-        row += 1
-        out.append(agent)
-    return out
+
+    scenes: list[SceneInput]
+    modes: GoalModes | None
+    candidate_plans: list[frozenset[str]]
 
 
-def candidate_out(tracks: Sequence[Track], prediction: ScenePrediction, horizon: int,
-                  estimate: GoalEstimate | None, planned: Collection[str], clearance_m: float
-                  ) -> dict[str, Any]:
-    """A :class:`CandidateOut` body: everyone's futures under one candidate plan (their
-    trajectories: a planner weighing eight plans needs no eight sets of forces, 0.5 MB of
-    JSON for 21 agents) and its clearance (sfmgnet.plans) over the ``horizon`` steps
-    returned."""
-    ready = [t for t in tracks if t.ready]
-    is_planned = np.array([t.id in planned for t in ready], bool)
-    found = plan_clearance(prediction.positions[:, :horizon], is_planned, clearance_m)
-    nobody = found.closest_person < 0
-    # Trajectories only: forces and goals are the request's own answer.
-    agents = agents_out(tracks, prediction, horizon, None, planned=planned, with_forces=False)
-    return {"agents": agents,
-            "min_distance_m": None if nobody else found.min_distance_m,
-            "closest_agent": None if nobody else ready[found.closest_person].id,
-            "closest_step": None if nobody else found.closest_step,
-            "first_step_within_clearance": found.first_step_within}
+def scene_variants(scene: SceneInput, tracks: Sequence[Track], estimate: GoalEstimate | None,
+                   body: SceneFields, calibration: ModeCalibration | None) -> SceneVariants:
+    """The variants of ``scene``, built from ``tracks`` (all of the request's, ready or not)
+    with their goal estimate (needed for modes)."""
+    ready = [i for i, track in enumerate(tracks) if track.ready]
+    scenes, modes = [scene], None
+    if calibration is not None and estimate is not None:
+        copies, modes = mode_scenes(scene, estimate.take(ready), body.modes, calibration)
+        scenes += copies
+    ready_tracks = [tracks[i] for i in ready]
+    candidate_plans = []
+    for candidate in body.candidates:
+        plans = plan_arrays(body.plans, candidate.plans)
+        scenes.append(with_plans(scene, ready_tracks, plans))
+        candidate_plans.append(frozenset(plans))
+    return SceneVariants(scenes, modes, candidate_plans)
 
 
-def _agent(agent_id: str, status: str, needs: str | None, trajectory: np.ndarray | None,
-           forces: dict[str, np.ndarray] | None, goal: dict[str, Any] | None
-           ) -> dict[str, Any]:
-    """One :class:`AgentPrediction` body, its fields in the model's order."""
-    return {"id": agent_id, "status": status, "needs": needs, "trajectory": trajectory,
-            "forces": forces, "goal": goal, "modes": None, "mode_remainder": None,
-            "ade_m": None, "fde_m": None, "min_ade_m": None, "min_fde_m": None}
-
-
-def prediction_body(timestamp: float, agents: list[dict[str, Any]], model: ModelInfo,
-                    session_id: str | None = None, frame_id: str | None = None,
-                    candidates: list[dict[str, Any]] | None = None) -> dict[str, Any]:
-    """A :class:`PredictionResponse` body."""
-    return {"session_id": session_id, "timestamp": timestamp, "step_s": ANNOTATION_STEP_S,
-            "frame_id": frame_id, "model": model.model_dump(), "agents": agents,
-            "candidates": candidates}
-
-
-def json_bytes(body: dict[str, Any]) -> bytes:
-    """``body`` as JSON, numpy arrays written by orjson straight from their buffers."""
-    return orjson.dumps(body, option=orjson.OPT_SERIALIZE_NUMPY)
-
-
-def warming_up(agent_id: str, observations: int) -> dict[str, Any]:
-    missing = MIN_OBSERVATIONS - observations
-    return _agent(agent_id, "warming_up",
-                  f"{missing} more observation{'s' if missing > 1 else ''} (at least "
-                  f"{MIN_OBSERVATIONS} positions at distinct times)", None, None, None)
-
-
-def tracks_from(ids: Sequence[str], histories: Sequence[Sequence[Sequence[float]]]) -> list[Track]:
-    """Tracks of ``histories``, all converted in one array: each track's times and positions
-    are contiguous views of it."""
-    lengths = [len(history) for history in histories]
-    rows = np.array(list(itertools.chain.from_iterable(histories)),
-                    dtype=np.float64).reshape(-1, 3)
-    times, points = rows[:, 0].copy(), rows[:, 1:].copy()
-    ends = itertools.accumulate(lengths)
-    return [Track(agent_id, times[end - n:end], points[end - n:end])
-            for agent_id, n, end in zip(ids, lengths, ends, strict=True)]
+def check_futures(bodies: Sequence[PredictRequest], tracks: list[list[Track]]) -> None:
+    """A batch scene's ``future``: one per known agent, ``horizon_steps`` positions long."""
+    for s, (body, scene) in enumerate(zip(bodies, tracks, strict=True)):
+        ids = {t.id for t in scene}
+        for agent_id, future in (getattr(body, "future", None) or {}).items():
+            if agent_id not in ids:
+                raise invalid(f"scenes[{s}].future", f"unknown agent id {agent_id!r}")
+            if len(future) != body.horizon_steps:
+                raise invalid(f"scenes[{s}].future.{agent_id}",
+                              f"{len(future)} positions, expected horizon_steps = "
+                              f"{body.horizon_steps}")

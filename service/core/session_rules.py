@@ -1,11 +1,12 @@
-"""What a snapshot must satisfy against its session, and what a session reports of itself
+"""What a session id and a snapshot must satisfy, and what a session reports of itself
 (``GET /v1/sessions/{id}``): the rules both transports apply through the data plane."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
-from service.core import scenes_in as inference
 from service.core.errors import (
     DESTINATIONS_CHANGED,
     FRAME_MISMATCH,
@@ -13,21 +14,45 @@ from service.core.errors import (
     invalid,
     refused,
 )
+from service.core.scenes_out import goals_out
 from service.core.sessions import Session
-from service.schemas import MAX_SPEED_MPS, SessionState, SnapshotRequest, TrackState
+from service.schemas import MAX_SPEED_MPS, GoalOut, SessionState, SnapshotRequest, TrackState
+
+#: A session id: what REST's path takes (its pattern is this one) and gRPC checks the same.
+SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
+SESSION_ID_RULE = "1-64 of A-Z a-z 0-9 . _ ~ -"
+_SESSION_ID = re.compile(SESSION_ID_PATTERN)
+
+
+def check_session_id(session_id: str) -> str:
+    """``session_id`` if it is one.
+
+    Raises:
+        ServiceError: INVALID_REQUEST naming the field ``session_id``.
+    """
+    if not _SESSION_ID.fullmatch(session_id):
+        shown = session_id if len(session_id) <= 80 else session_id[:80] + "…"
+        raise invalid("session_id", f"{shown!r} is not {SESSION_ID_RULE}")
+    return session_id
 
 
 def session_state(session: Session) -> SessionState:
     """What ``GET /v1/sessions/{id}`` reports of a session."""
     ids = list(session.histories)
-    estimate = session.tracker.estimate(ids) if ids else None
+    if not ids:
+        return SessionState(session_id=session.session_id, frame_id=session.frame_id,
+                            last_timestamp=session.last_timestamp, snapshots=session.snapshots,
+                            tracks=[])
+    estimate = session.tracker.estimate(ids)
+    goals = goals_out(estimate, len(ids))
     tracks = []
-    for row, agent_id in enumerate(ids):
+    for row, (agent_id, goal) in enumerate(zip(ids, goals, strict=True)):
         history = session.histories[agent_id]
-        assert estimate is not None
         tracks.append(TrackState(
             id=agent_id, observations=len(history), last_seen=history[-1][0],
-            goal=inference.goal_out(estimate, row),
+            goal=None if goal is None else GoalOut(position=goal.position,
+                                                   direction=goal.direction,
+                                                   probability=goal.probability),
             hypotheses=[tuple(h) for h in estimate.hypotheses[row].tolist()],
             probabilities=estimate.mode_probabilities[row].tolist()))
     return SessionState(session_id=session.session_id, frame_id=session.frame_id,

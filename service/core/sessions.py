@@ -3,13 +3,22 @@
 A session is one client scene: each track's recent history and the IMM goal tracker, created
 by the session's first snapshot and owned by the API key that sent it (``owner``, a digest of
 the key; "" with auth off). Another key never sees it: the store's key is (owner, session id).
+Each session has an ``incarnation``, new when it is created: a session deleted or expired and
+started again under the same id is another incarnation (its viewers do not carry over).
 
-Every store gives the same four calls, so nothing above it branches on which store it is:
+A stored session is never changed in place: a snapshot makes the next state
+(:meth:`Session.observed`, the tracker copied) and saves that, so a snapshot that fails or is
+cancelled half way (its client went away) leaves the stored one exactly as it was, and a
+reader holds a state no writer changes under it.
+
+Every store gives the same calls, so nothing above it branches on which store it is:
 
 - ``load`` → (session or None, version), version 0 for none;
 - ``save(session, version)`` → False if someone else saved since ``version`` was loaded
   (compare-and-set), True once written;
-- ``delete`` → whether there was one; ``count`` → live sessions.
+- ``delete`` → whether there was one; ``count`` → live sessions;
+- ``incarnation`` → the session's incarnation or None, without touching its idle time;
+- ``ping`` → whether the store answers (readiness); ``close``.
 
 :func:`apply_snapshot` is the one retry loop on a lost compare-and-set. In memory a
 per-session lock (``locked``) serialises the snapshots of one session, so the set never loses;
@@ -20,7 +29,9 @@ the newer state (service/core/redis_store.py).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
+import uuid
 import weakref
 from collections import OrderedDict
 from collections.abc import Awaitable, Callable
@@ -30,54 +41,65 @@ from typing import Protocol, TypeVar
 
 import numpy as np
 
+from service.core.scenes_in import HISTORY_LIMIT
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalTracker
 
-#: Observations kept per track: enough for the default model's 2.8 s window (29 positions at
-#: 0.1 s) at any rate down to 0.1 s between snapshots, with a margin for jitter.
-HISTORY_LIMIT = 36
 #: Compare-and-set attempts of one snapshot before it is answered "busy".
 SAVE_ATTEMPTS = 8
 
 Result = TypeVar("Result")
+#: One observation of a track: (t [s], x [m], y [m]).
+Observation = tuple[float, float, float]
 
 
-@dataclass
+def new_incarnation() -> str:
+    return uuid.uuid4().hex
+
+
+@dataclass(frozen=True)
 class Session:
-    """One client scene (see the module docstring)."""
+    """One client scene (see the module docstring). Frozen: :meth:`observed` makes the next
+    state."""
 
     session_id: str
     frame_id: str | None
     destinations: tuple[tuple[float, float], ...]
     tracker: GoalTracker
     owner: str = ""
-    histories: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
+    histories: dict[str, list[Observation]] = field(default_factory=dict)
     obstacles: object | None = None
     last_timestamp: float | None = None
     snapshots: int = 0
+    incarnation: str = field(default_factory=new_incarnation)
 
     def histories_with(self, timestamp: float, ids: list[str], positions: np.ndarray
-                       ) -> list[list[tuple[float, float, float]]]:
-        """The history of each of ``ids`` as :meth:`observe` of these positions will leave it
-        (the last ``HISTORY_LIMIT`` observations); the session is not changed."""
+                       ) -> list[list[Observation]]:
+        """The history of each of ``ids`` as :meth:`observed` of these positions will leave it
+        (the last ``HISTORY_LIMIT`` observations)."""
         return [[*self.histories.get(agent_id, ()), (timestamp, x, y)][-HISTORY_LIMIT:]
                 for agent_id, (x, y) in zip(ids, positions.tolist(), strict=True)]
 
-    def observe(self, timestamp: float, ids: list[str], positions: np.ndarray,
-                histories: list[list[tuple[float, float, float]]]) -> None:
-        """Apply one snapshot's positions, with ``histories`` what :meth:`histories_with` gave
-        for them (the caller has already built its scene from them). The tracker checks
-        everything first and changes nothing if it refuses (ValueError), so neither does
-        this."""
-        self.tracker.update(ids, positions, timestamp)
-        for agent_id, history in zip(ids, histories, strict=True):
-            self.histories[agent_id] = history
+    def observed(self, timestamp: float, ids: list[str], positions: np.ndarray,
+                 histories: list[list[Observation]], obstacles: object | None) -> Session:
+        """The session after one snapshot's positions (``histories``: what
+        :meth:`histories_with` gave for them; ``obstacles``: the snapshot's, None to keep the
+        session's); this one is not changed.
+
+        Raises:
+            ValueError: the tracker refuses the observations.
+        """
+        tracker = GoalTracker.from_state(self.tracker.to_state())
+        tracker.update(ids, positions, timestamp)
+        kept = dict(self.histories)
+        kept.update(zip(ids, histories, strict=True))
         # Tracks the tracker forgot (unseen for forget_after_s) lose their history too.
-        tracked = set(self.tracker.ids)
-        for agent_id in [k for k in self.histories if k not in tracked]:
-            del self.histories[agent_id]
-        self.last_timestamp = timestamp
-        self.snapshots += 1
+        tracked = set(tracker.ids)
+        kept = {k: v for k, v in kept.items() if k in tracked}
+        return dataclasses.replace(
+            self, tracker=tracker, histories=kept, last_timestamp=timestamp,
+            snapshots=self.snapshots + 1,
+            obstacles=self.obstacles if obstacles is None else obstacles)
 
 
 def new_session(owner: str, session_id: str, frame_id: str | None,
@@ -106,6 +128,12 @@ class SessionStore(Protocol):
 
     async def count(self) -> int: ...
 
+    async def incarnation(self, owner: str, session_id: str) -> str | None: ...
+
+    async def ping(self) -> bool: ...
+
+    async def close(self) -> None: ...
+
 
 class StoreUnavailableError(RuntimeError):
     """The store did not answer; nothing was written."""
@@ -117,11 +145,11 @@ class SessionBusyError(RuntimeError):
 
 async def apply_snapshot(store: SessionStore, owner: str, session_id: str,
                          create: Callable[[], Session],
-                         apply: Callable[[Session], Awaitable[Result]]) -> Result:
-    """Load the session (or ``create`` it), ``apply`` the snapshot to it and save it; when
-    another writer saved first, reload and apply again, up to ``SAVE_ATTEMPTS`` times.
-
-    ``apply`` must leave the session unchanged when it raises; nothing is saved then.
+                         apply: Callable[[Session], Awaitable[tuple[Result, Session]]]
+                         ) -> tuple[Result, Session]:
+    """Load the session (or ``create`` it), ``apply`` the snapshot to it, giving a result and
+    the next state, and save that; when another writer saved first, reload and apply again,
+    up to ``SAVE_ATTEMPTS`` times. Returns the result and the state saved.
 
     Raises:
         SessionBusyError: every attempt lost; StoreUnavailableError: the store failed.
@@ -131,9 +159,9 @@ async def apply_snapshot(store: SessionStore, owner: str, session_id: str,
             session, version = await store.load(owner, session_id)
             if session is None:
                 session = create()
-            result = await apply(session)
-            if await store.save(session, version):
-                return result
+            result, after = await apply(session)
+            if await store.save(after, version):
+                return result, after
     raise SessionBusyError(f"session {session_id!r} changed under {SAVE_ATTEMPTS} attempts "
                            "in a row")
 
@@ -197,6 +225,17 @@ class MemorySessionStore:
     async def count(self) -> int:
         self.expire()
         return len(self._sessions)
+
+    async def incarnation(self, owner: str, session_id: str) -> str | None:
+        self.expire()
+        entry = self._sessions.get((owner, session_id))
+        return None if entry is None else entry[0].incarnation
+
+    async def ping(self) -> bool:
+        return True  # this process's own memory
+
+    async def close(self) -> None:
+        self._sessions.clear()
 
 
 def no_lock() -> AbstractAsyncContextManager[object]:

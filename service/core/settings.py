@@ -68,6 +68,14 @@ class Settings(BaseSettings):
         host, port: the HTTP address (``sfmgnet serve``).
         model: the exported graph, its card beside it.
         max_agents: agents per scene (more: 422); max_body_bytes: request body (more: 413).
+        max_history_points: points of one agent's history (more: 422; of the points sent,
+            the most recent ``scenes_in.HISTORY_LIMIT`` are used); max_destinations: per
+            scene (each is one more goal hypothesis of every track); max_obstacles: segments
+            and circles per scene; max_request_work: agent-futures of one request, agents ×
+            (1 + modes + candidates) summed over its scenes (more: 413;
+            service/core/limits.py).
+        max_event_streams: viewer event streams open in all (more: 503);
+            max_event_streams_per_key: of one API key (more: 429).
         session_ttl_s: idle time after which a session is dropped [s]; max_sessions: live
             sessions in memory, least recently used evicted beyond it.
         api_keys: bearer tokens for /v1 (comma-separated; empty: no auth); api_keys_file:
@@ -95,6 +103,12 @@ class Settings(BaseSettings):
     model: Path = Field(SHIPPED_MODEL, validate_default=True)
     max_agents: int = Field(512, ge=1)
     max_body_bytes: int = Field(4 * 1024 * 1024, ge=1024)
+    max_history_points: int = Field(1000, ge=2)
+    max_destinations: int = Field(16, ge=0)
+    max_obstacles: int = Field(256, ge=0)
+    max_request_work: int = Field(16_384, ge=1)
+    max_event_streams: int = Field(128, ge=1)
+    max_event_streams_per_key: int = Field(16, ge=1)
     session_ttl_s: float = Field(300.0, ge=0)
     max_sessions: int = Field(10_000, ge=1)
     api_keys: Annotated[tuple[str, ...], NoDecode] = Field((), repr=False)
@@ -145,6 +159,9 @@ class Settings(BaseSettings):
             raise ValueError("workers: the in-memory session store lives in one process, so "
                              "several workers would each see different sessions; use a Redis "
                              "session_store (redis://HOST:PORT/DB)")
+        if self.max_request_work < self.max_agents:
+            raise ValueError(f"max_request_work: {self.max_request_work} would refuse a "
+                             f"scene of max_agents = {self.max_agents} agents")
         if self.workers > 1 and self.grpc_port is not None:
             raise ValueError("grpc_port: gRPC is served by one process (run one replica per "
                              "port on the shared Redis store instead of several workers)")

@@ -1,14 +1,26 @@
-"""Protobuf messages of ``sfmgnet.v1`` to and from the REST shape (the JSON bodies of the HTTP
-API), both directions written once: the gRPC server reads requests and writes responses with
-them, the gRPC client (clients/grpc_client.py) writes requests and could read responses with
-them. The REST shape is the one the request models (service/schemas.py) validate, so both
-transports check the same rules."""
+"""Protobuf messages of ``sfmgnet.v1``: requests to and from the REST shape (the JSON bodies
+of the HTTP API), both directions written once (the gRPC server reads requests with them, the
+gRPC client, clients/grpc_client.py, writes them), and the data plane's typed answers
+(service/core/answers.py) and errors as messages. The REST shape is the one the request models
+(service/schemas.py) validate, so both transports check the same rules."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
+from service.core.answers import (
+    AgentAnswer,
+    BatchAnswer,
+    BatchMetricsAnswer,
+    GoalAnswer,
+    PredictionAnswer,
+)
+from service.core.errors import PROBLEM_TYPE_BASE, ServiceError
 from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.schemas import SessionState
 
 
 # ---------------------------------------------------------------- proto -> REST shape
@@ -24,13 +36,13 @@ def options_json(options: pb.SceneOptions) -> dict[str, Any]:
             "segments": [[_xy(s.a), _xy(s.b)] for s in options.obstacles.segments],
             "circles": [{"center": _xy(c.center), "radius": c.radius}
                         for c in options.obstacles.circles]}
-    if options.horizon_steps:
+    if options.HasField("horizon_steps"):
         body["horizon_steps"] = options.horizon_steps
     if options.modules:
         body["modules"] = list(options.modules)
     if options.HasField("frame_id"):
         body["frame_id"] = options.frame_id
-    if options.modes:
+    if options.HasField("modes"):
         body["modes"] = options.modes
     if options.plans:
         body["plans"] = [_plan_json(plan) for plan in options.plans]
@@ -79,11 +91,13 @@ def scene_options(body: dict[str, Any]) -> pb.SceneOptions:
     """The optional scene fields of a REST body as SceneOptions."""
     options = pb.SceneOptions(groups=[pb.Group(ids=g) for g in body.get("groups", [])],
                               destinations=[_point(d) for d in body.get("destinations", [])],
-                              horizon_steps=body.get("horizon_steps", 0),
-                              modules=body.get("modules", []), modes=body.get("modes", 0),
+                              modules=body.get("modules", []),
                               plans=[_plan(p) for p in body.get("plans", [])],
                               candidates=[pb.Candidate(plans=[_plan(p) for p in c["plans"]])
                                           for c in body.get("candidates", [])])
+    for name in ("horizon_steps", "modes"):
+        if body.get(name) is not None:
+            setattr(options, name, body[name])
     if body.get("clearance_m") is not None:
         options.clearance_m = body["clearance_m"]
     if body.get("obstacles") is not None:
@@ -125,82 +139,96 @@ def batch_message(scenes: list[dict[str, Any]]) -> pb.BatchRequest:
         for s in scenes])
 
 
-def _points(rows: Any) -> list[pb.Point]:
-    """Points of (n, 2) rows: lists, tuples or a numpy array (the service's bodies)."""
-    return [] if rows is None else [pb.Point(x=float(x), y=float(y)) for x, y in rows]
+def _points(rows: np.ndarray | None) -> list[pb.Point]:
+    """Points of (n, 2) rows [m or m/s²]."""
+    return [] if rows is None else [pb.Point(x=x, y=y) for x, y in rows.tolist()]
 
 
-def _goal(goal: dict[str, Any] | None) -> pb.Goal | None:
-    if goal is None:
-        return None
-    return pb.Goal(position=pb.Point(x=goal["position"][0], y=goal["position"][1]),
-                   direction=pb.Point(x=goal["direction"][0], y=goal["direction"][1]),
-                   probability=goal["probability"])
+def _forces(forces: dict[str, np.ndarray] | None) -> pb.ForceSeries:
+    return pb.ForceSeries(**{k: _points(v) for k, v in (forces or {}).items()})
 
 
-def prediction_proto(body: dict[str, Any]) -> pb.Prediction:
-    model = body["model"]
+def _goal(goal: GoalAnswer) -> pb.Goal:
+    return pb.Goal(position=pb.Point(x=goal.position[0], y=goal.position[1]),
+                   direction=pb.Point(x=goal.direction[0], y=goal.direction[1]),
+                   probability=goal.probability)
+
+
+def _optional(message: Any, answer: Any, names: Sequence[str]) -> None:
+    """Set the optional fields ``names`` of ``message`` that ``answer`` has."""
+    for name in names:
+        value = getattr(answer, name)
+        if value is not None:
+            setattr(message, name, value)
+
+
+def prediction_proto(answer: PredictionAnswer) -> pb.Prediction:
     candidates = []
-    for candidate in body.get("candidates") or []:
-        message = pb.CandidatePrediction(agents=_agents_proto(candidate["agents"]))
-        for key in ("min_distance_m", "closest_agent", "closest_step",
-                    "first_step_within_clearance"):
-            if candidate.get(key) is not None:
-                setattr(message, key, candidate[key])
+    for candidate in answer.candidates or ():
+        message = pb.CandidatePrediction(agents=_agents_proto(candidate.agents))
+        _optional(message, candidate, ("min_distance_m", "closest_agent", "closest_step",
+                                       "first_step_within_clearance"))
         candidates.append(message)
-    return pb.Prediction(session_id=body.get("session_id") or "", timestamp=body["timestamp"],
-                         step_s=body["step_s"], frame_id=body.get("frame_id") or "",
-                         model=pb.ModelInfo(**model), agents=_agents_proto(body["agents"]),
-                         candidates=candidates)
+    model = answer.model
+    return pb.Prediction(session_id=answer.session_id or "", timestamp=answer.timestamp,
+                         step_s=answer.step_s, frame_id=answer.frame_id or "",
+                         model=pb.ModelInfo(name=model.name, version=model.version,
+                                            sha256=model.sha256),
+                         agents=_agents_proto(answer.agents), candidates=candidates)
 
 
-def _agents_proto(bodies: list[dict[str, Any]]) -> list[pb.AgentPrediction]:
-    agents = []
-    for agent in bodies:
-        forces = agent.get("forces") or {}
-        message = pb.AgentPrediction(
-            id=agent["id"], status=agent["status"], needs=agent.get("needs") or "",
-            trajectory=_points(agent.get("trajectory")),
-            forces=pb.ForceSeries(**{k: _points(v) for k, v in forces.items()}))
-        if agent.get("goal") is not None:
-            message.goal.CopyFrom(_goal(agent["goal"]))
-        for mode in agent.get("modes") or []:
-            message.modes.append(pb.Mode(
-                probability=mode["probability"], trajectory=_points(mode["trajectory"]),
-                forces=pb.ForceSeries(**{k: _points(v) for k, v in mode["forces"].items()})))
-        for key in ("ade_m", "fde_m", "mode_remainder", "min_ade_m", "min_fde_m"):
-            if agent.get(key) is not None:
-                setattr(message, key, agent[key])
-        agents.append(message)
-    return agents
+def _agents_proto(agents: Sequence[AgentAnswer]) -> list[pb.AgentPrediction]:
+    out = []
+    for agent in agents:
+        message = pb.AgentPrediction(id=agent.id, status=agent.status, needs=agent.needs or "",
+                                     trajectory=_points(agent.trajectory),
+                                     forces=_forces(agent.forces))
+        if agent.goal is not None:
+            message.goal.CopyFrom(_goal(agent.goal))
+        for mode in agent.modes or ():
+            message.modes.append(pb.Mode(probability=mode.probability,
+                                         trajectory=_points(mode.trajectory),
+                                         forces=_forces(mode.forces)))
+        _optional(message, agent, ("ade_m", "fde_m", "mode_remainder", "min_ade_m",
+                                   "min_fde_m"))
+        out.append(message)
+    return out
 
 
-def session_proto(body: dict[str, Any]) -> pb.SessionState:
-    state = pb.SessionState(session_id=body["session_id"], frame_id=body.get("frame_id") or "",
-                            snapshots=body["snapshots"])
-    if body.get("last_timestamp") is not None:
-        state.last_timestamp = body["last_timestamp"]
-    for track in body["tracks"]:
-        message = pb.TrackState(id=track["id"], observations=track["observations"],
-                                last_seen=track["last_seen"],
-                                hypotheses=_points(track["hypotheses"]),
-                                probabilities=track["probabilities"])
-        if track.get("goal") is not None:
-            message.goal.CopyFrom(_goal(track["goal"]))
-        state.tracks.append(message)
-    return state
+def session_proto(state: SessionState) -> pb.SessionState:
+    message = pb.SessionState(session_id=state.session_id, frame_id=state.frame_id or "",
+                              snapshots=state.snapshots)
+    if state.last_timestamp is not None:
+        message.last_timestamp = state.last_timestamp
+    for track in state.tracks:
+        entry = pb.TrackState(id=track.id, observations=track.observations,
+                              last_seen=track.last_seen,
+                              hypotheses=[pb.Point(x=x, y=y) for x, y in track.hypotheses],
+                              probabilities=track.probabilities)
+        if track.goal is not None:
+            entry.goal.CopyFrom(_goal(GoalAnswer(track.goal.position, track.goal.direction,
+                                                 track.goal.probability)))
+        message.tracks.append(entry)
+    return message
 
 
-def _batch_metrics(body: dict[str, Any]) -> pb.BatchMetrics:
-    metrics = pb.BatchMetrics(agents=body["agents"])
-    for key in ("ade", "fde", "min_ade", "min_fde"):
-        if body.get(key) is not None:
-            setattr(metrics, key, body[key])
-    return metrics
+def _batch_metrics(metrics: BatchMetricsAnswer) -> pb.BatchMetrics:
+    message = pb.BatchMetrics(agents=metrics.agents)
+    _optional(message, metrics, ("ade", "fde", "min_ade", "min_fde"))
+    return message
 
 
-def batch_proto(body: dict[str, Any]) -> pb.BatchResponse:
-    return pb.BatchResponse(results=[prediction_proto(r) for r in body["results"]],
-                            metrics=_batch_metrics(body["metrics"]),
-                            scene_metrics=[_batch_metrics(m)
-                                           for m in body.get("scene_metrics", [])])
+def batch_proto(answer: BatchAnswer) -> pb.BatchResponse:
+    return pb.BatchResponse(results=[prediction_proto(r) for r in answer.results],
+                            metrics=_batch_metrics(answer.metrics),
+                            scene_metrics=[_batch_metrics(m) for m in answer.scene_metrics])
+
+
+def problem_proto(error: ServiceError) -> pb.Problem:
+    """A refusal as the stream's error reply (REST's problem: type, title, status, detail,
+    errors; and the kind's gRPC code)."""
+    kind = error.kind
+    return pb.Problem(type=PROBLEM_TYPE_BASE + kind.slug, title=kind.title,
+                      status=kind.http_status, code=kind.grpc_code, detail=error.detail,
+                      errors=[pb.FieldError(field=e.field, reason=e.reason)
+                              for e in error.errors])

@@ -175,39 +175,70 @@ function addFrame(frame) {
   draw();
 }
 
-async function watch(sessionId, key) {
-  if (abort) abort.abort();
-  abort = new AbortController();
-  frames.length = 0; shown = -1; view = null; live = true; userView = false;
-  const status = document.getElementById("status");
-  status.textContent = "connecting…";
-  history.replaceState(null, "", `/viewer/sessions/${encodeURIComponent(sessionId)}${location.hash}`);
-  const headers = key ? {Authorization: `Bearer ${key}`} : {};
+const RETRY_MS = 2000;  // a session that does not exist (yet) or ended: look again this often
+
+function sleep(ms, signal) {
+  return new Promise(resolve => {
+    const timer = setTimeout(resolve, ms);
+    signal.addEventListener("abort", () => { clearTimeout(timer); resolve(); }, {once: true});
+  });
+}
+
+// One connection: the session's recent frames first, then each new one, until a `closed`
+// event (deleted, expired, restarted) or the connection ends. Returns what to show then, or
+// null to stop (an error another try will not mend).
+async function follow(sessionId, headers, signal, status) {
   let response;
   try {
-    response = await fetch(`/v1/sessions/${encodeURIComponent(sessionId)}/events`, {headers, signal: abort.signal});
-  } catch (error) { status.textContent = `no connection: ${error}`; return; }
+    response = await fetch(`/v1/sessions/${encodeURIComponent(sessionId)}/events`, {headers, signal});
+  } catch (error) { return `no connection: ${error}`; }
+  if (response.status === 404) return `no session ${sessionId} (yet): waiting for it…`;
   if (!response.ok) {
     const problem = await response.json().catch(() => ({}));
     status.textContent = `${response.status}: ${problem.detail || response.statusText}` +
       (response.status === 401 ? " (give the page an API key)" : "");
-    return;
+    return response.status === 429 || response.status === 503 ? status.textContent : null;
   }
+  frames.length = 0; shown = -1; live = true;  // the stream sends the recent frames again
   status.textContent = `watching ${sessionId}`;
   const reader = response.body.getReader();
   const decoder = new TextDecoder();
   let buffer = "";
   for (;;) {
     const {value, done} = await reader.read().catch(() => ({done: true}));
-    if (done) { status.textContent = "stream closed"; return; }
+    if (done) return "stream closed: reconnecting…";
     buffer += decoder.decode(value, {stream: true});
     let end;
     while ((end = buffer.indexOf("\n\n")) >= 0) {
-      const block = buffer.slice(0, end);
+      const lines = buffer.slice(0, end).split("\n");
       buffer = buffer.slice(end + 2);
-      const data = block.split("\n").filter(l => l.startsWith("data: ")).map(l => l.slice(6)).join("\n");
-      if (data) addFrame(JSON.parse(data));
+      const event = (lines.find(l => l.startsWith("event: ")) || "event: snapshot").slice(7);
+      const data = lines.filter(l => l.startsWith("data: ")).map(l => l.slice(6)).join("\n");
+      if (!data) continue;
+      if (event === "closed") {
+        reader.cancel().catch(() => {});
+        return `session ${sessionId} ${JSON.parse(data).reason}: waiting for it…`;
+      }
+      addFrame(JSON.parse(data));
     }
+  }
+}
+
+async function watch(sessionId, key) {
+  if (abort) abort.abort();
+  abort = new AbortController();
+  const signal = abort.signal;
+  frames.length = 0; shown = -1; view = null; live = true; userView = false;
+  draw();
+  const status = document.getElementById("status");
+  status.textContent = "connecting…";
+  history.replaceState(null, "", `/viewer/sessions/${encodeURIComponent(sessionId)}${location.hash}`);
+  const headers = key ? {Authorization: `Bearer ${key}`} : {};
+  while (!signal.aborted) {
+    const then = await follow(sessionId, headers, signal, status);
+    if (then === null || signal.aborted) return;
+    status.textContent = then;
+    await sleep(RETRY_MS, signal);
   }
 }
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from service.api.app import pin_event_loop
-from service.core.engine_scheduler import EngineBatcher
+from service.core.engine_scheduler import EngineScheduler
 from service.core.settings import ENV_NAMES, parse_engine_cpu
 from sfmgnet.cli import main
 from sfmgnet.cpus import allowed_cpus
@@ -56,19 +56,27 @@ def test_the_event_loop_leaves_the_engine_cpu_and_a_bad_cpu_is_refused():
 
 
 class Echo:
-    def predict(self, scenes, module_mask):
+    """Answers each scene with the CPUs the calling thread may run on."""
+
+    parallel_calls = 1
+
+    def predict(self, scenes, module_mask, parallel=True):
         return [os.sched_getaffinity(0)] * len(scenes)
 
 
-def test_the_batcher_worker_runs_on_its_cpus():
+class Scene:
+    n_agents = 1
+
+
+def test_the_latency_lane_runs_on_its_cpus():
     import asyncio
 
     cpu = min(ALLOWED)
-    batcher = EngineBatcher(Echo(), cpus=frozenset({cpu}))
+    scheduler = EngineScheduler(Echo(), cpus=frozenset({cpu}))
     try:
-        assert asyncio.run(batcher.predict(["scene"], (1.0,) * 4)) == [{cpu}]
+        assert asyncio.run(scheduler.predict([Scene()], (1.0,) * 4)) == [{cpu}]
     finally:
-        batcher.close()
+        scheduler.close()
 
 
 def test_engine_pool_threads_run_on_every_cpu_when_a_pinned_thread_starts_them():

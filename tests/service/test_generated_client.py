@@ -32,7 +32,7 @@ def generated_client(out: Path):
 def test_a_generated_client_reads_a_prediction_and_a_problem(tmp_path, server, snapshot_body):
     package = generated_client(tmp_path)
     snapshots = importlib.import_module(
-        "sfmgnet_generated.api.sessions.post_snapshot_v1_sessions_session_id_snapshots_post")
+        "sfmgnet_generated.api.sessions.post_snapshot")
     models = importlib.import_module("sfmgnet_generated.models")
     client = package.Client(base_url=server, raise_on_unexpected_status=True)
     body = models.SnapshotRequest.from_dict(snapshot_body)

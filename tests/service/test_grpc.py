@@ -1,6 +1,7 @@
 """gRPC beside REST in one process: the same snapshots give identical predictions over both,
-refusals map to the right status codes with REST's messages, health and reflection answer, and
-the committed generated code is what the proto generates."""
+refusals map to the right status codes with REST's messages and REST's rules (session ids,
+modes, horizons), a refused snapshot is an error reply on a stream that goes on, health and
+reflection answer, and the committed generated code is what the proto generates."""
 
 from __future__ import annotations
 
@@ -15,6 +16,9 @@ from grpc_reflection.v1alpha import reflection_pb2, reflection_pb2_grpc
 
 from clients.grpc_client import GrpcPredictorClient
 from service.grpc.codegen import OUT, generate
+from service.grpc.convert import predict_message
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
 from tests.service.conftest import free_port, moved, start_server
 
 
@@ -42,7 +46,8 @@ def test_rest_and_grpc_give_identical_predictions(both, snapshot_body, predict_b
     rest = [rest_trajectories(httpx.post(f"{url}/v1/sessions/rest-1/snapshots", json=s,
                                          timeout=30).json()) for s in snapshots]
     with GrpcPredictorClient(target) as client:
-        streamed = [grpc_trajectories(p) for p in client.stream_session("grpc-1", snapshots)]
+        streamed = [grpc_trajectories(r.prediction)
+                    for r in client.stream_session("grpc-1", snapshots)]
         assert streamed == rest
         assert client.session("grpc-1").snapshots == 4
         client.delete_session("grpc-1")
@@ -75,7 +80,7 @@ def test_modes_are_the_same_over_rest_and_grpc_on_a_real_server(both, snapshot_b
             for s in snapshots]
     assert any(a["modes"] for a in rest[-1]["agents"])
     with GrpcPredictorClient(target) as client:
-        streamed = list(client.stream_session("grpc-modes", snapshots))
+        streamed = [r.prediction for r in client.stream_session("grpc-modes", snapshots)]
         assert [grpc_modes(p) for p in streamed] == [rest_modes(b) for b in rest]
         last = streamed[-1].agents
         assert all(abs(sum(m.probability for m in a.modes) + a.mode_remainder - 1) < 1e-9
@@ -127,17 +132,63 @@ def test_refusals_keep_the_rest_message_and_map_to_status_codes(both, snapshot_b
             client.predict(bad)
         assert empty.value.code() == grpc.StatusCode.INVALID_ARGUMENT
         assert empty.value.details() == rest["detail"]
-        with pytest.raises(grpc.RpcError) as stale:
-            list(client.stream_session("grpc-2", [moved(snapshot_body, dt=0.4),
-                                                  snapshot_body]))
-        assert stale.value.code() == grpc.StatusCode.FAILED_PRECONDITION
-        assert "not after the session's last" in stale.value.details()
+        first, stale, later = client.stream_session(
+            "grpc-2", [moved(snapshot_body, dt=0.4), snapshot_body, moved(snapshot_body, 0.8)])
+        assert first.WhichOneof("reply") == "prediction"
+        # A stale frame is answered with its problem, REST's, and the stream goes on.
+        rest_stale = httpx.post(f"{url}/v1/sessions/rest-2/snapshots",
+                                json=moved(snapshot_body, dt=0.4), timeout=30)
+        rest_stale = httpx.post(f"{url}/v1/sessions/rest-2/snapshots", json=snapshot_body,
+                                timeout=30).json()
+        assert stale.WhichOneof("reply") == "error"
+        assert stale.error.code == "FAILED_PRECONDITION" and stale.error.status == 409
+        assert (stale.error.type, stale.error.title, stale.error.detail) == (
+            rest_stale["type"], rest_stale["title"], rest_stale["detail"])
+        assert [(e.field, e.reason) for e in stale.error.errors] == [
+            (e["field"], e["reason"]) for e in rest_stale["errors"]]
+        assert later.WhichOneof("reply") == "prediction"
+        assert later.prediction.timestamp == snapshot_body["timestamp"] + 0.8
+        assert client.session("grpc-2").snapshots == 2
         crowd = dict(predict_body, groups=[], agents=[dict(predict_body["agents"][0], id=str(i))
                                            for i in range(13)])
         with pytest.raises(grpc.RpcError) as too_many:
             client.predict(crowd)
         assert too_many.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
-        assert "the limit is 12" in too_many.value.details()
+        assert "the limit is 12 (max_agents)" in too_many.value.details()
+
+
+@pytest.mark.parametrize("session_id", ["", "a/b c", "x" * 5000, "café"])
+def test_grpc_refuses_the_session_ids_rest_refuses(both, snapshot_body, session_id):
+    url, target = both
+    with GrpcPredictorClient(target) as client:
+        [reply] = client.stream_session(session_id, [snapshot_body])
+        assert reply.WhichOneof("reply") == "error"
+        assert reply.error.code == "INVALID_ARGUMENT"
+        assert reply.error.errors[0].field == "session_id"
+        for call in (client.session, client.delete_session):
+            with pytest.raises(grpc.RpcError) as refused:
+                call(session_id)
+            assert refused.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+            assert refused.value.details().startswith("session_id: ")
+    if session_id:  # REST refuses it in the path the same way
+        response = httpx.get(f"{url}/v1/sessions/{session_id}", timeout=10)
+        assert response.status_code in (404, 422), response.text
+
+
+@pytest.mark.parametrize(("field", "value"), [("modes", 0), ("horizon_steps", 0),
+                                              ("horizon_steps", 13), ("modes", 10)])
+def test_a_set_modes_or_horizon_is_checked_as_rest_checks_it(both, predict_body, field, value):
+    url, target = both
+    rest = httpx.post(f"{url}/v1/predict", json=dict(predict_body, **{field: value}),
+                      timeout=30).json()
+    assert rest["status"] == 422 and rest["errors"][0]["field"] == field
+    message = pb.PredictRequest()
+    message.CopyFrom(predict_message(predict_body))
+    setattr(message.options, field, value)  # set, even to 0: proto3 `optional` keeps it
+    with grpc.insecure_channel(target) as channel, pytest.raises(grpc.RpcError) as refused:
+        pb_grpc.PredictorStub(channel).Predict(message, timeout=30)
+    assert refused.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert refused.value.details() == rest["detail"]
 
 
 def test_health_and_reflection(both):

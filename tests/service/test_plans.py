@@ -46,18 +46,20 @@ def test_a_robot_seen_once_needs_no_history(client, snapshot_body):
     assert robot["status"] == "planned" and len(robot["trajectory"]) == 12
 
 
+#: A bad plan, the field its refusal names and the start of the reason.
 BAD_PLANS = {
-    "wrong length": (lambda plan: plan[:5], "plans[0].trajectory: 5 positions, expected"),
+    "wrong length": (lambda plan: plan[:5], "plans[0].trajectory", "5 positions, expected"),
     "a jump": (lambda plan: plan[:6] + [[p[0] + 50.0, p[1]] for p in plan[6:]],
-               "plans[0].trajectory: "),
-    "not a number": (lambda plan: [[float("nan"), 0.0], *plan[1:]], "plans"),
+               "plans[0].trajectory", "126 m/s into position 6"),
+    "not a number": (lambda plan: [[float("nan"), 0.0], *plan[1:]],
+                     "plans[0].trajectory[0][0]", "Input should be a finite number"),
 }
 
 
 @pytest.mark.parametrize("case", list(BAD_PLANS))
 def test_bad_plans_are_refused_by_name_and_leave_the_session_as_it_was(client, snapshot_body,
                                                                         case):
-    change, expected = BAD_PLANS[case]
+    change, field, reason = BAD_PLANS[case]
     for k in range(2):
         client.post("/v1/sessions/kept/snapshots",
                     json=moved(snapshot_body, dt=0.4 * k, dx=0.5 * k))
@@ -69,7 +71,8 @@ def test_bad_plans_are_refused_by_name_and_leave_the_session_as_it_was(client, s
     response = client.post("/v1/sessions/kept/snapshots", content=json.dumps(later),
                            headers={"content-type": "application/json"})
     assert response.status_code == 422, response.text
-    assert expected in json.dumps(response.json()["errors"]), response.text
+    [error] = response.json()["errors"]
+    assert error["field"] == field and error["reason"].startswith(reason), error
     assert client.get("/v1/sessions/kept").json() == before
 
 
@@ -77,12 +80,15 @@ def test_plans_for_unknown_or_twice_planned_agents_are_refused(client, predict_b
     agent = predict_body["agents"][0]
     plan = plan_from(agent["history"][-1][1:], (1.0, 0.0))
     unknown = dict(predict_body, plans=[{"id": "nobody", "trajectory": plan}])
-    assert "plans[0].id: unknown agent id" in client.post("/v1/predict", json=unknown).text
+    errors = client.post("/v1/predict", json=unknown).json()["errors"]
+    assert errors == [{"field": "plans[0].id", "reason": "unknown agent id 'nobody'"}]
     twice = dict(predict_body, candidates=[{"plans": [{"id": agent["id"], "trajectory": plan},
                                                       {"id": agent["id"], "trajectory": plan}]}])
     response = client.post("/v1/predict", json=twice)
     assert response.status_code == 422
-    assert "candidates[0].plans[1].id" in response.text
+    assert response.json()["errors"][0]["field"] == "candidates[0].plans[1].id"
+    batch = client.post("/v1/batch", json={"scenes": [predict_body, unknown]})
+    assert batch.json()["errors"][0]["field"] == "scenes[1].plans[0].id"
 
 
 def test_candidates_come_back_in_order_with_their_clearance(client, predict_body):

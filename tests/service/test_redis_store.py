@@ -1,6 +1,6 @@
 """Several server processes sharing sessions through one real Redis: they predict exactly what
 one process predicts, a restart loses nothing, concurrent writers lose no snapshot, and a Redis
-outage is a clean 503 that heals by itself.
+outage is a clean 503 that heals by itself, readiness (REST and gRPC health) saying so.
 
 .ci/run installs Debian's redis-server and sets SFMGNET_REQUIRE_REDIS=1, so there a missing
 server fails these tests instead of skipping them."""
@@ -17,6 +17,7 @@ from collections.abc import Iterator
 import grpc
 import httpx
 import pytest
+from grpc_health.v1 import health_pb2, health_pb2_grpc
 
 from clients.grpc_client import GrpcPredictorClient
 from tests.service.conftest import free_port, moved, start_server
@@ -121,6 +122,23 @@ def test_concurrent_writers_lose_no_snapshot(redis_url, snapshot_body):
         second.kill()
 
 
+def health_of(grpc_port: int) -> list[int]:
+    """gRPC health: the overall status and the Predictor service's."""
+    with grpc.insecure_channel(f"127.0.0.1:{grpc_port}") as channel:
+        stub = health_pb2_grpc.HealthStub(channel)
+        return [stub.Check(health_pb2.HealthCheckRequest(service=name), timeout=10).status
+                for name in ("", "sfmgnet.v1.Predictor")]
+
+
+def wait_until(condition, timeout_s: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.2)
+    return False
+
+
 def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
     require_redis()
     port, grpc_port = free_port(), free_port()
@@ -140,15 +158,21 @@ def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
         assert response.headers["content-type"] == "application/problem+json"
         assert httpx.get(f"{url}/v1/sessions/a", timeout=30).status_code == 503
         # gRPC says the same: UNAVAILABLE with REST's message, on the stream and on a read.
-        with pytest.raises(grpc.RpcError) as streamed:
-            list(grpc_client.stream_session("a", [moved(snapshot_body)]))
-        assert streamed.value.code() == grpc.StatusCode.UNAVAILABLE
-        assert streamed.value.details() == response.json()["detail"]
+        [streamed] = grpc_client.stream_session("a", [moved(snapshot_body)])
+        assert streamed.error.code == "UNAVAILABLE"
+        assert streamed.error.detail == response.json()["detail"]
         with pytest.raises(grpc.RpcError) as read:
             grpc_client.session("a")
         assert read.value.code() == grpc.StatusCode.UNAVAILABLE
         assert httpx.get(f"{url}/healthz").status_code == 200  # the process is fine
+        # ... but not ready, over both transports, overall and for the service.
+        not_ready = httpx.get(f"{url}/readyz", timeout=10)
+        assert not_ready.status_code == 503
+        assert not_ready.json()["detail"] == "the session store does not answer"
+        assert health_of(grpc_port) == [health_pb2.HealthCheckResponse.NOT_SERVING] * 2
         redis_process = start_redis(port)  # Redis is back (empty: it kept nothing)
+        assert wait_until(lambda: httpx.get(f"{url}/readyz", timeout=10).status_code == 200)
+        assert health_of(grpc_port) == [health_pb2.HealthCheckResponse.SERVING] * 2
         response = httpx.post(f"{url}/v1/sessions/b/snapshots", json=snapshot_body, timeout=30)
         assert response.status_code == 200, response.text
         assert grpc_client.session("b").snapshots == 1

@@ -1,2 +1,2 @@
 """The REST routes, one router per area: sessions, stateless prediction, operations. Routes
-only arrange data; the work is :class:`service.core.dataplane.PredictionService`'s."""
+only arrange data; the work is :class:`service.core.dataplane.DataPlane`'s."""

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Response
 
 from service.api.deps import AUTHORIZED, Service
-from service.api.encoding import OrjsonRoute, json_body
+from service.api.encoding import OrjsonRoute, json_response
 from service.api.problems import problem_responses
 from service.api.routes.examples import example
 from service.core.errors import REFUSALS_OF_SCENES
@@ -17,17 +17,17 @@ router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,
                    route_class=OrjsonRoute)
 
 
-@router.post("/predict", response_model=PredictionResponse,
+@router.post("/predict", response_model=PredictionResponse, operation_id="predict",
              summary="Stateless: each agent brings its own history",
              responses=problem_responses(*REFUSALS_OF_SCENES))
 async def predict(service: Service, body: Annotated[PredictRequest, Body(openapi_examples={
         "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
                 "value": example("eth_predict.json")}})]) -> Response:
-    return json_body(await service.predict(body))
+    return await json_response(await service.predict(body))
 
 
-@router.post("/batch", response_model=BatchResponse,
-             summary="Score many scenes in one batched engine call",
+@router.post("/batch", response_model=BatchResponse, operation_id="batch",
+             summary="Score many scenes",
              responses=problem_responses(*REFUSALS_OF_SCENES))
 async def batch(service: Service, body: BatchRequest) -> Response:
-    return json_body(await service.batch(body))
+    return await json_response(await service.batch(body))

@@ -82,6 +82,30 @@ class SceneOptions(_message.Message):
     clearance_m: float
     def __init__(self, groups: _Optional[_Iterable[_Union[Group, _Mapping]]] = ..., obstacles: _Optional[_Union[Obstacles, _Mapping]] = ..., destinations: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., horizon_steps: _Optional[int] = ..., modules: _Optional[_Iterable[str]] = ..., frame_id: _Optional[str] = ..., modes: _Optional[int] = ..., plans: _Optional[_Iterable[_Union[Plan, _Mapping]]] = ..., candidates: _Optional[_Iterable[_Union[Candidate, _Mapping]]] = ..., clearance_m: _Optional[float] = ...) -> None: ...
 
+class FieldError(_message.Message):
+    __slots__ = ("field", "reason")
+    FIELD_FIELD_NUMBER: _ClassVar[int]
+    REASON_FIELD_NUMBER: _ClassVar[int]
+    field: str
+    reason: str
+    def __init__(self, field: _Optional[str] = ..., reason: _Optional[str] = ...) -> None: ...
+
+class Problem(_message.Message):
+    __slots__ = ("type", "title", "status", "code", "detail", "errors")
+    TYPE_FIELD_NUMBER: _ClassVar[int]
+    TITLE_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    CODE_FIELD_NUMBER: _ClassVar[int]
+    DETAIL_FIELD_NUMBER: _ClassVar[int]
+    ERRORS_FIELD_NUMBER: _ClassVar[int]
+    type: str
+    title: str
+    status: int
+    code: str
+    detail: str
+    errors: _containers.RepeatedCompositeFieldContainer[FieldError]
+    def __init__(self, type: _Optional[str] = ..., title: _Optional[str] = ..., status: _Optional[int] = ..., code: _Optional[str] = ..., detail: _Optional[str] = ..., errors: _Optional[_Iterable[_Union[FieldError, _Mapping]]] = ...) -> None: ...
+
 class SnapshotAgent(_message.Message):
     __slots__ = ("id", "position")
     ID_FIELD_NUMBER: _ClassVar[int]
@@ -279,6 +303,14 @@ class BatchResponse(_message.Message):
     metrics: BatchMetrics
     scene_metrics: _containers.RepeatedCompositeFieldContainer[BatchMetrics]
     def __init__(self, results: _Optional[_Iterable[_Union[Prediction, _Mapping]]] = ..., metrics: _Optional[_Union[BatchMetrics, _Mapping]] = ..., scene_metrics: _Optional[_Iterable[_Union[BatchMetrics, _Mapping]]] = ...) -> None: ...
+
+class StreamReply(_message.Message):
+    __slots__ = ("prediction", "error")
+    PREDICTION_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    prediction: Prediction
+    error: Problem
+    def __init__(self, prediction: _Optional[_Union[Prediction, _Mapping]] = ..., error: _Optional[_Union[Problem, _Mapping]] = ...) -> None: ...
 
 class SessionRequest(_message.Message):
     __slots__ = ("session_id",)

@@ -57,7 +57,7 @@ class PredictorStub:
         self.StreamSession = channel.stream_stream(
                 '/sfmgnet.v1.Predictor/StreamSession',
                 request_serializer=sfmgnet_dot_v1_dot_predictor__pb2.Snapshot.SerializeToString,
-                response_deserializer=sfmgnet_dot_v1_dot_predictor__pb2.Prediction.FromString,
+                response_deserializer=sfmgnet_dot_v1_dot_predictor__pb2.StreamReply.FromString,
                 _registered_method=True)
 
 
@@ -89,8 +89,10 @@ class PredictorServicer:
         raise NotImplementedError('Method not implemented!')
 
     def StreamSession(self, request_iterator, context):
-        """The client sends snapshots as it perceives them; the server answers each with a
-        prediction, in order. A refused snapshot ends the stream with its status.
+        """The client sends snapshots as it perceives them; the server answers each, in order, with
+        its prediction or, for a refused snapshot (stale, invalid, the store down), with the
+        error, and goes on with the next one: one bad frame does not end a robot's stream. Only
+        a missing or wrong API key ends it (UNAUTHENTICATED).
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -122,7 +124,7 @@ def add_PredictorServicer_to_server(servicer, server):
             'StreamSession': grpc.stream_stream_rpc_method_handler(
                     servicer.StreamSession,
                     request_deserializer=sfmgnet_dot_v1_dot_predictor__pb2.Snapshot.FromString,
-                    response_serializer=sfmgnet_dot_v1_dot_predictor__pb2.Prediction.SerializeToString,
+                    response_serializer=sfmgnet_dot_v1_dot_predictor__pb2.StreamReply.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -259,7 +261,7 @@ class Predictor:
             target,
             '/sfmgnet.v1.Predictor/StreamSession',
             sfmgnet_dot_v1_dot_predictor__pb2.Snapshot.SerializeToString,
-            sfmgnet_dot_v1_dot_predictor__pb2.Prediction.FromString,
+            sfmgnet_dot_v1_dot_predictor__pb2.StreamReply.FromString,
             options,
             channel_credentials,
             insecure,
