@@ -29,6 +29,7 @@ from service.core.allocator import raise_malloc_thresholds
 from service.core.auth import ApiKeys
 from service.core.dataplane import DataPlane
 from service.core.errors import ServiceError
+from service.core.interpreter import tune_for_serving
 from service.core.limits import Limits
 from service.core.metrics import ServiceMetrics
 from service.core.redis_store import RedisSessionStore
@@ -78,7 +79,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     store = session_store(settings)
     service = DataPlane(store, Limits.of(settings),
                         SessionEvents(settings.max_event_streams,
-                                      settings.max_event_streams_per_key), engine)
+                                      settings.max_event_streams_per_key,
+                                      settings.session_ttl_s), engine)
     metrics = ServiceMetrics(store, service)
     service.on_engine_call = metrics.engine_call_done
     api_keys = ApiKeys(settings.api_keys)
@@ -89,6 +91,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
                 why := raise_malloc_thresholds(settings.malloc_mmap_threshold_mib)):
             logger.info("malloc thresholds left as they are: %s", why)
         await service.load(settings.model, settings.ort_threads)
+        tune_for_serving()  # the start-up heap, engine included, is frozen as it is now
         loop_cpus = allowed_cpus()  # the event loop's, restored at shutdown
         if settings.engine_cpu is not None:
             service.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
