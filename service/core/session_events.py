@@ -9,8 +9,9 @@ caps per API key and in all (429 / 503). On connect it first sends the session's
 finished session shows it at once; then each new one. It ends with a ``closed`` event when the
 session is deleted, expires or is started again under its id (another incarnation: its frames
 never reach this stream). A slow watcher loses its oldest frames and never slows a snapshot:
-each has a small bounded queue and publishing never waits. The recent frames of every session
-are kept within ``RECENT_BYTES`` in all, the least recently updated sessions' dropped first.
+each has a small bounded queue and publishing never waits. The recent frames of a session are
+kept as long as the session would be (its idle TTL), and within ``RECENT_BYTES`` in all, the
+least recently updated sessions' dropped first.
 With several workers or replicas a watcher sees the snapshots its own process applies (the
 events are in-process).
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import time
 import weakref
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
@@ -48,6 +50,7 @@ _Closed = str
 @dataclass
 class _Recent:
     incarnation: str
+    updated: float = 0.0  # [monotonic s]
     frames: collections.deque[bytes] = field(
         default_factory=lambda: collections.deque(maxlen=RECENT_FRAMES))
     size: int = 0
@@ -70,10 +73,13 @@ class SessionEvents:
     Args:
         max_streams: open streams in all; max_streams_per_key: of one owner (with auth off
             every caller is the one owner "").
+        ttl_s: how long a session's recent frames outlive its last snapshot [s] (its store's
+            idle TTL: by then the session is gone too).
     """
 
-    def __init__(self, max_streams: int, max_streams_per_key: int) -> None:
+    def __init__(self, max_streams: int, max_streams_per_key: int, ttl_s: float) -> None:
         self.max_streams, self.max_streams_per_key = max_streams, max_streams_per_key
+        self.ttl_s = ttl_s
         self._watchers: dict[tuple[str, str], set[Watcher]] = collections.defaultdict(set)
         self._per_owner: collections.Counter[str] = collections.Counter()
         self._recent: collections.OrderedDict[tuple[str, str], _Recent] = (
@@ -98,9 +104,11 @@ class SessionEvents:
             self._recent_bytes -= len(dropped)
         recent.frames.append(frame)
         recent.size += len(frame)
+        recent.updated = now = time.monotonic()
         self._recent_bytes += len(frame)
         self._recent[key] = recent  # the most recently updated last
-        while self._recent_bytes > RECENT_BYTES and self._recent:
+        while self._recent and (self._recent_bytes > RECENT_BYTES or now - next(
+                iter(self._recent.values())).updated > self.ttl_s):
             self._forget_recent(self._recent.popitem(last=False)[1])
         for watcher in list(self._watchers.get(key, ())):
             if watcher.incarnation != incarnation:
