@@ -12,6 +12,7 @@ STAMP := $(VENV)/.installed
 SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
+	bench-fairness \
 	train-real loso \
 	loso-modes loso-collisions \
 	export openapi clean
@@ -58,6 +59,11 @@ bench-service: $(STAMP)
 # A planner's cycle over HTTP: plain, 5 modes, the robot's plan, 8 candidate plans.
 bench-planner: $(STAMP)
 	$(BIN)/python benchmarks/bench_planner.py
+
+# The largest requests the limits accept, back to back, against /healthz and a planner's
+# 20-agent snapshots; the server's memory (docs/benchmarks.md, about 2 min).
+bench-fairness: $(STAMP)
+	$(BIN)/python benchmarks/bench_fairness.py --seconds 90
 
 # Needs redis-server on PATH for the Redis rows; run it again with
 # ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.
