@@ -21,7 +21,7 @@ from torch import Tensor, nn
 
 import sfmgnet
 from sfmgnet.config import SFMGParams
-from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.contract import GOAL_DISTANCE_M, SIM_STEP_S
 from sfmgnet.engine_contract import (
     DYNAMIC_AXES,
     HORIZON_STEPS,
@@ -79,7 +79,7 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
     t = (np.arange(window_steps) * SIM_STEP_S)[None, None, :, None]
     window = start + speed * heading * t + rng.normal(0, 0.01, (n_scenes, n_agents,
                                                                  window_steps, 2))
-    goal = window[:, :, -1] + 10.0 * heading[:, :, 0]
+    goal = window[:, :, -1] + GOAL_DISTANCE_M * heading[:, :, 0]
     group_id = np.where(rng.random((n_scenes, n_agents)) < 0.33,
                         rng.integers(0, 3, (n_scenes, n_agents)), -1)
     segments = rng.uniform(-8, 8, (n_scenes, n_segments, 2, 2))

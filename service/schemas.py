@@ -32,8 +32,8 @@ Point = tuple[Coordinate, Coordinate]
 #: Faster than this between two observations of one track is not a walking person [m/s].
 MAX_SPEED_MPS = 15.0
 AgentId = Annotated[str, Field(min_length=1, max_length=64)]
-#: A module's name (``contract.MODULE_NAMES`` as a type; a test holds the two equal).
-ModuleName = Literal["goal", "obstacle", "pedestrian", "group"]
+#: A module's name: ``contract.MODULE_NAMES`` as a type.
+ModuleName = Literal[MODULE_NAMES]  # type: ignore[valid-type]
 
 
 class Strict(BaseModel):

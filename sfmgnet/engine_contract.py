@@ -11,7 +11,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Final
 
-from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS, PREDICTED_FORCES, SIM_STEP_S
+from sfmgnet.contract import (
+    ANNOTATION_STEP_S,
+    HORIZON_STEPS,
+    MODULE_NAMES,
+    PREDICTED_FORCES,
+    SIM_STEP_S,
+)
 
 #: Positions in the observation window (n) at ``SIM_STEP_S`` of the paper's synthetic-trained
 #: model (0.9 s); a graph's own n is its card's ``contract.window_steps`` (the real-data model
@@ -31,8 +37,9 @@ INPUTS: Final = {
     "segment_mask": ("S, M", "bool", "True for real segments"),
     "circles": ("S, C, 3", "float64", "round obstacles (x, y, radius) [m]"),
     "circle_mask": ("S, C", "bool", "True for real circles"),
-    "module_mask": ("4", "float64", "1/0 per module: goal, obstacle, pedestrian, group"),
-    "plan": ("S, A, 12, 2", "float64",
+    "module_mask": (str(len(MODULE_NAMES)), "float64",
+                    f"1/0 per module: {', '.join(MODULE_NAMES)}"),
+    "plan": (f"S, A, {HORIZON_STEPS}, 2", "float64",
              f"known future positions every {ANNOTATION_STEP_S} s of the agents of plan_mask "
              "(a robot's own plan) [m]; any value elsewhere"),
     "plan_mask": ("S, A", "bool", "True for agents that move along their plan instead of "
@@ -40,9 +47,11 @@ INPUTS: Final = {
 }
 #: name → (shape, dtype, meaning), in the graph's output order.
 OUTPUTS: Final = {
-    "positions": ("S, A, 12, 2", "float64", f"predicted positions every {OUTPUT_STEP_S} s [m]"),
-    "velocities": ("S, A, 12, 2", "float64", "velocities at the same instants [m/s]"),
-    "forces": ("S, A, 12, 5, 2", "float64",
+    "positions": (f"S, A, {HORIZON_STEPS}, 2", "float64",
+                  f"predicted positions every {OUTPUT_STEP_S} s [m]"),
+    "velocities": (f"S, A, {HORIZON_STEPS}, 2", "float64",
+                   "velocities at the same instants [m/s]"),
+    "forces": (f"S, A, {HORIZON_STEPS}, {len(PREDICTED_FORCES)}, 2", "float64",
                f"accelerations {', '.join(PREDICTED_FORCES)} at the start of each step [m/s²]"),
 }
 INPUT_NAMES: Final = tuple(INPUTS)

@@ -40,6 +40,7 @@ def cmd_train(args: argparse.Namespace) -> None:
                            "simulate`)")
     from sfmgnet.train.staged import STAGES
 
+    args.stages = args.stages or list(STAGES)
     if unknown := [s for s in args.stages if s not in STAGES]:
         raise CommandError(f"--stages: unknown {', '.join(unknown)}; stages: "
                            f"{', '.join(STAGES)}")
@@ -98,9 +99,9 @@ def register(commands: Any) -> None:
                             "exact 0.1 s positions)")
     train.add_argument("--recombination-lr", type=positive_float, default=1e-3,
                        help="Adam learning rate of the recombination (the paper: 0.1)")
-    train.add_argument("--stages", type=name_list,
-                       default=["goal", "obstacle", "pedestrian", "group", "recombination"],
-                       help="stages to train, in order")
+    train.add_argument("--stages", type=name_list, default=None,
+                       help="stages to train, in order (default: every module, then the "
+                            "recombination)")
     train.add_argument("--init", type=Path, default=None,
                        help="start from these weights; the --stages are re-initialised "
                             "(with --real-scenes: the synthetic-trained weights whose modules "

@@ -10,7 +10,10 @@ from pathlib import Path
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor, SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
-from sfmgnet.evaluate.teacher_forced import TeacherForcedConstantVelocity, TeacherForcedSFMGNet
+from sfmgnet.evaluate.teacher_forced import (
+    TeacherForcedConstantVelocity,
+    TeacherForcedSFMGNet,
+)
 from sfmgnet.model_card import SHIPPED_MODEL
 from sfmgnet.nn.weights import load_network, training_card, training_scenes
 
@@ -24,9 +27,6 @@ ABLATION_SUFFIXES = {"": "full", "-att": "att", "-abr": "abr", "-abrpr": "abrpr"
 KINEMATIC_SUFFIX = "-kinematic"
 #: Every predictor name suffix a network family has → its module mask.
 ALL_SUFFIXES = {**ABLATION_SUFFIXES, KINEMATIC_SUFFIX: "kinematic"}
-#: The protocols: "rollout" (predict from the observation alone) and the paper's
-#: "teacher-forced" (every step handed the true velocity and neighbours).
-PROTOCOLS = ("rollout", "teacher-forced")
 
 
 class PredictorError(ValueError):

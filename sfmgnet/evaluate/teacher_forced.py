@@ -33,7 +33,8 @@ from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.physics.integrate import clamp_speed
 
-#: The protocols of ``sfmgnet evaluate``.
+#: The protocols of ``sfmgnet evaluate``: "rollout" (predict from the observation alone) and
+#: the paper's "teacher-forced" (every step handed the true velocity and neighbours).
 PROTOCOLS = ("rollout", "teacher-forced")
 
 

@@ -16,11 +16,15 @@ import numpy as np
 
 from sfmgnet.contract import ANNOTATION_STEP_S, NO_GROUP
 from sfmgnet.data.trajnet import TrajnetPrediction, TrajnetScene, read_trajnet
-from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, PROTOCOL_STEPS, WindowBatch
+from sfmgnet.evaluate.windows import (
+    HORIZON_STEPS,
+    MIN_HISTORY_STEPS,
+    OBSERVED_STEPS,
+    PROTOCOL_STEPS,
+    WindowBatch,
+)
 
 logger = logging.getLogger(__name__)
-#: Annotated at this many of the last observed steps to be in a window's scene.
-MIN_HISTORY_STEPS = 2
 
 
 def trajnet_windows(scenes: list[TrajnetScene], name: str) -> tuple[WindowBatch, list[int]]:

@@ -48,6 +48,12 @@ def load_network(path: Path, dtype: torch.dtype = torch.float64) -> RolloutNetwo
     return net.to(dtype).eval()
 
 
+#: The weights' file in a training run's folder, and their training card's (beside them,
+#: ``<name>.train.json``: :func:`training_card`).
+WEIGHTS_NAME = "sfmgnet.pt"
+CARD_NAME = Path(WEIGHTS_NAME).with_suffix(".train.json").name
+
+
 def training_card(model: Path) -> dict[str, Any]:
     """The training card of the weights at ``model`` (``<name>.train.json`` beside them), or
     an empty dict."""

@@ -19,6 +19,7 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import SFMGParams
+from sfmgnet.contract import GOAL_DISTANCE_M
 from sfmgnet.physics.geometry import (
     GroupGeometry,
     NearestObstacle,
@@ -292,9 +293,8 @@ def sfmg_forces(
     return SFMGForces(goal_force, obstacle_force, pedestrian_force, group, noise_force)
 
 
-#: The goal used by :func:`social_accelerations` lies this far along the heading [m]; only its
-#: direction matters to the social forces.
-_HEADING_GOAL_M = 10.0
+#: The goal used by :func:`social_accelerations` lies ``GOAL_DISTANCE_M`` along the heading;
+#: only its direction matters to the social forces.
 
 
 def social_accelerations(pos: Tensor, previous: Tensor, mask: Tensor, group_id: Tensor,
@@ -313,6 +313,6 @@ def social_accelerations(pos: Tensor, previous: Tensor, mask: Tensor, group_id: 
     vel = torch.where(mask[..., None], (pos - previous) / step_s, 0.0)
     speed = torch.linalg.vector_norm(vel, dim=-1)
     heading = vel / speed.clamp_min(1e-9)[..., None]
-    forces = sfmg_forces(pos, vel, pos + _HEADING_GOAL_M * heading, speed, mask, group_id,
+    forces = sfmg_forces(pos, vel, pos + GOAL_DISTANCE_M * heading, speed, mask, group_id,
                          obstacles, params)
     return forces.obstacle + forces.pedestrian + forces.group

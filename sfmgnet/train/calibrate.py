@@ -24,7 +24,7 @@ from sfmgnet.evaluate.registry import ALL_SUFFIXES
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import MODULES, SFMGNet
-from sfmgnet.nn.weights import load_network, save_network
+from sfmgnet.nn.weights import CARD_NAME, WEIGHTS_NAME, load_network, save_network
 from sfmgnet.train.real import (
     RealTrainConfig,
     RealTrainResult,
@@ -38,8 +38,6 @@ from sfmgnet.train.real import (
 
 logger = logging.getLogger(__name__)
 
-WEIGHTS_NAME = "sfmgnet.pt"
-CARD_NAME = "sfmgnet.train.json"
 
 
 def initial_network(init: Path | None) -> CalibratedSFMGNet:

@@ -18,6 +18,7 @@ from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import GOAL_DISTANCE_M
 from sfmgnet.nn.features import WINDOW_STEPS
 from sfmgnet.nn.modules import SFMGNet
+from sfmgnet.nn.weights import CARD_NAME, WEIGHTS_NAME
 from sfmgnet.sim.crowd import SyntheticCrowd
 from sfmgnet.train.samples import build_samples
 from sfmgnet.train.staged import (
@@ -30,8 +31,6 @@ from sfmgnet.train.staged import (
 
 logger = logging.getLogger(__name__)
 
-WEIGHTS_NAME = "sfmgnet.pt"
-CARD_NAME = "sfmgnet.train.json"
 
 
 def train_model(data: Path, out: Path, config: TrainConfig, checkpoint: Path | None,

@@ -18,7 +18,12 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import GoalConfig, SFMGParams
-from sfmgnet.contract import ANNOTATION_STEP_S, FORCE_COMPONENTS, GOAL_DISTANCE_M
+from sfmgnet.contract import (
+    ANNOTATION_STEP_S,
+    FORCE_COMPONENTS,
+    GOAL_DISTANCE_M,
+    PREDICTED_FORCES,
+)
 from sfmgnet.goals.tracker import GoalTracker
 from sfmgnet.nn.features import (
     NEIGHBOUR_SLOTS,
@@ -39,7 +44,7 @@ from sfmgnet.sim.crowd import SyntheticCrowd
 logger = logging.getLogger(__name__)
 
 #: Order of the target components on their axis: the four modules, then the total.
-TARGETS = ("goal", "obstacle", "pedestrian", "group", "total")
+TARGETS = PREDICTED_FORCES
 
 
 @dataclass(frozen=True)

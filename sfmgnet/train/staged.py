@@ -22,13 +22,14 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from sfmgnet.contract import MODULE_NAMES
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.train.samples import TARGETS, Samples
 
 logger = logging.getLogger(__name__)
 
 #: The stages in training order: the four modules, then the recombination.
-STAGES = ("goal", "obstacle", "pedestrian", "group", "recombination")
+STAGES = (*MODULE_NAMES, "recombination")
 
 #: Test MSEs the paper reports, for the model card (net1, net2, net3, net4, total).
 PAPER_TEST_MSE = {"goal": 0.0066, "obstacle": 0.5295, "pedestrian": 0.1594, "group": 0.0181,
