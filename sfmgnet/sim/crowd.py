@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 import sfmgnet
-from sfmgnet.config import CrossingConfig, CrowdConfig, SFMGParams
+from sfmgnet.config import CrowdConfig, SFMGParams
 from sfmgnet.contract import FORCE_COMPONENTS, NO_GROUP, SCHEMA_VERSION
 from sfmgnet.npz import content_sha256, write_npz
 from sfmgnet.sim.crossing import RunAgents, crossing_walls, sample_run
@@ -250,8 +250,3 @@ def generate_crowd(
     crowd = SyntheticCrowd(**arrays, metadata=metadata)
     logger.info("simulated %d runs x %d steps", cfg.n_sims, cfg.n_steps)
     return crowd
-
-
-def crossing_config_from_metadata(metadata: dict[str, Any]) -> CrossingConfig:
-    """The crossing geometry a crowd file was generated with."""
-    return CrossingConfig(**metadata["crowd"]["crossing"])
