@@ -60,8 +60,13 @@ def test_bad_arguments_are_named(tmp_path, capsys):
     assert "not a synthetic crowd file" in capsys.readouterr().err
 
 
-def test_help_and_the_goal_tracker_do_not_import_torch():
-    code = ("import sys; from sfmgnet.cli import build_parser; build_parser(); "
-            "import service, model_export, clients, sfmgnet.goals.tracker; "
+def test_help_does_not_import_torch():
+    """``serve --help`` reads the service's settings for its defaults: still no torch (the
+    serving modules themselves: tests/test_layers.py)."""
+    code = ("import sys, contextlib, io; from sfmgnet.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+            "    try: main(['serve', '--help'])\n"
+            "    except SystemExit: pass\n"
+            "assert 'SFMGNET_GRPC_PORT' in out.getvalue(), out.getvalue()\n"
             "assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -4,6 +4,8 @@ included), and files and functions small enough to read."""
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -97,6 +99,40 @@ def test_serving_code_never_imports_training_code():
             seen.add(current)
             assert current not in torch_modules, f"{root} reaches torch through {current}"
             stack.extend(edges.get(current, ()))
+
+
+def serving_modules() -> list[str]:
+    """Every module of the service and the clients (generated code included: it is imported)."""
+    names = []
+    for package in ("service", "clients"):
+        for path in sorted(Path(package).rglob("*.py")):
+            parts = list(path.with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            names.append(".".join(parts))
+    return names
+
+
+def imported_in_a_fresh_process(names: list[str]) -> set[str]:
+    """The top-level packages loaded by importing ``names`` in a new interpreter."""
+    code = ("import importlib, sys\n"
+            f"for name in {names!r}:\n"
+            "    importlib.import_module(name)\n"
+            "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
+    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                          text=True)
+    return set(done.stdout.split())
+
+
+def test_serving_imports_no_torch_when_it_runs():
+    """What the static walk above proves, at run time: importing every module of the service
+    (the app, the gRPC servicer, the server, the core) and the clients loads no torch; and the
+    check can fail: the network's module does load it."""
+    names = serving_modules()
+    assert {"service.api.app", "service.grpc.server", "service.server",
+            "service.core.dataplane", "clients.grpc_client"} <= set(names)
+    assert "torch" not in imported_in_a_fresh_process(names)
+    assert "torch" in imported_in_a_fresh_process(["sfmgnet.nn.modules"])
 
 
 def test_routes_compute_no_physics():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -379,3 +380,20 @@ def test_metrics_and_the_model_card_say_which_engine_path_served(client, snapsho
     assert compiled and float(compiled[0].split()[-1]) >= 1  # one scene: a compiled bucket
     loaded = client.get("/v1/model").json()["loaded"]
     assert loaded["compiled"] == [8, 16, 24, 32] and loaded["calls_by_path"]["compiled"] >= 1
+
+
+def test_every_operation_has_a_stable_id():
+    """Operation ids are names chosen once, not derived from the path and method (a generated
+    client's function names; tests/service/test_generated_client.py calls one)."""
+    schema = yaml.safe_load(Path("openapi.yaml").read_text())
+    ids = {f"{method.upper()} {path}": operation["operationId"]
+           for path, operations in schema["paths"].items()
+           for method, operation in operations.items()}
+    assert ids == {
+        "POST /v1/sessions/{session_id}/snapshots": "post_snapshot",
+        "GET /v1/sessions/{session_id}": "get_session",
+        "DELETE /v1/sessions/{session_id}": "delete_session",
+        "GET /v1/sessions/{session_id}/events": "session_events",
+        "POST /v1/predict": "predict", "POST /v1/batch": "batch",
+        "GET /v1/model": "get_model", "GET /healthz": "healthz", "GET /readyz": "readyz",
+        "GET /metrics": "metrics"}
