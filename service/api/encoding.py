@@ -18,8 +18,8 @@ from fastapi.routing import APIRoute
 from pydantic import BaseModel, ValidationError
 
 from service.core import json_parse
-from service.core.answers import answer_json
 from service.core.errors import CLIENT_CLOSED, UNSUPPORTED_MEDIA_TYPE, ServiceError
+from service.core.workers import BULK_BODY_BYTES
 
 
 def validated_body(model: type[BaseModel], body: bytes) -> BaseModel:
@@ -70,7 +70,9 @@ class OrjsonRoute(APIRoute):
                 raise ServiceError(UNSUPPORTED_MEDIA_TYPE, "content-type must be "
                                    f"application/json, got {media or 'none'}")
             body = await validated_request.body()
-            validated_request.validated = await asyncio.to_thread(validated_body, model, body)
+            workers = request.app.state.service.workers  # a large body: the bulk pool
+            validated_request.validated = await workers.run(
+                validated_body, model, body, bulk=len(body) > BULK_BODY_BYTES)
             return await until_disconnected(handler(validated_request),
                                             validated_request.receive)
 
@@ -102,12 +104,12 @@ async def _disconnect(receive: Any) -> None:
         pass
 
 
-async def json_response(answer: Any) -> Response:
-    """A typed answer (service/core/answers.py) as JSON, written on a worker thread.
+async def json_response(service: Any, answer: Any) -> Response:
+    """A typed answer (service/core/answers.py) as JSON, written by the data plane
+    ``service`` on a worker thread.
 
     Returning pydantic models let FastAPI dump them to Python objects, validate them again and
     encode them with the stdlib json: 7 ms of a 20-agent snapshot and most of a batch. The
     answers are typed in the models' shape instead (a test holds them equal, and validates
     answers against the models, which the routes' ``response_model`` still documents)."""
-    return Response(await asyncio.to_thread(answer_json, answer),
-                    media_type="application/json")
+    return Response(await service.as_json(answer), media_type="application/json")

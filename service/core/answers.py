@@ -105,6 +105,15 @@ class BatchAnswer:
     scene_metrics: tuple[BatchMetricsAnswer, ...]
 
 
+def answer_size(answer: PredictionAnswer | BatchAnswer) -> int:
+    """Agent-futures in an answer (each agent's own, its modes, its candidates'): what writing
+    it costs."""
+    if isinstance(answer, BatchAnswer):
+        return sum(answer_size(result) for result in answer.results)
+    own = sum(1 + len(agent.modes or ()) for agent in answer.agents)
+    return own + sum(len(candidate.agents) for candidate in answer.candidates or ())
+
+
 #: Items of a long list written per orjson call: each call holds the GIL, so a large answer
 #: is written in parts with Python between them, where the event loop's thread can run.
 ITEMS_PER_CALL = 32

@@ -8,8 +8,9 @@ a :class:`~service.core.errors.ServiceError` of a kind of the error catalogue, n
 or gRPC response.
 
 Nothing heavy runs on the event loop: the limits are checked first (service/core/limits.py),
-then each request's CPU work (tracks, goal estimates, scenes, answers) runs on the plane's
-worker threads and its engine calls on the scheduler's (service/core/engine_scheduler.py).
+then each request's CPU work (tracks, goal estimates, scenes, answers) runs on worker threads,
+a large request's on a pool of its own (service/core/workers.py), and its engine calls on the
+scheduler's (service/core/engine_scheduler.py).
 Cancelling a call (the client went away) drops its engine work not yet run and stores
 nothing. The arranging of data is :mod:`service.core.scenes_in` and
 :mod:`service.core.scenes_out`; the prediction is :mod:`sfmgnet.engine`: nothing here computes
@@ -19,10 +20,8 @@ physics.
 from __future__ import annotations
 
 import asyncio
-import functools
 import logging
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
 from service.core import scenes_in, scenes_out
@@ -30,8 +29,10 @@ from service.core.answers import (
     BatchAnswer,
     ModelIdentity,
     PredictionAnswer,
+    answer_json,
+    answer_size,
 )
-from service.core.engine_scheduler import EngineCallHook, EngineScheduler
+from service.core.engine_scheduler import LATENCY_LANE_AGENTS, EngineCallHook, EngineScheduler
 from service.core.errors import (
     NOT_READY,
     SESSION_BUSY,
@@ -56,6 +57,7 @@ from service.core.sessions import (
 )
 from service.core.snapshots import SnapshotAnswer, answered, checked, observed, with_scene
 from service.core.stateless_goals import SceneHistoryError, goal_estimates
+from service.core.workers import Workers
 from service.schemas import BatchRequest, PredictRequest, SessionState, SnapshotRequest
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import ANNOTATION_STEP_S
@@ -65,9 +67,6 @@ from sfmgnet.goals.tracker import GoalEstimate
 
 logger = logging.getLogger(__name__)
 Result = TypeVar("Result")
-#: Threads for the requests' CPU work (parsing, goal estimates, scenes, answers): enough that
-#: a small request's work never queues behind a few large ones'.
-CPU_THREADS = 4
 
 
 class DataPlane:
@@ -90,7 +89,8 @@ class DataPlane:
         #: The latency lane's CPU set, when pinned (``service.api.app``'s lifespan sets it).
         self.engine_cpus: frozenset[int] | None = None
         self._scheduler: EngineScheduler | None = None
-        self._cpu = ThreadPoolExecutor(CPU_THREADS, thread_name_prefix="service-cpu")
+        #: Where requests' CPU work runs: small and large ones apart (service/core/workers.py).
+        self.workers = Workers()
         #: What /readyz and gRPC health tell: the model ready, the store answering.
         self.readiness = Readiness(store, lambda: self.model_ready)
 
@@ -98,8 +98,7 @@ class DataPlane:
     async def load(self, model_path: Any, ort_threads: int) -> None:
         """Load and warm up the engine off the event loop, unless one was given."""
         if self.loaded is None:
-            self.loaded = await asyncio.get_running_loop().run_in_executor(
-                self._cpu, functools.partial(Engine, model_path, ort_threads))
+            self.loaded = await self.in_thread(Engine, model_path, ort_threads)
 
     async def close(self) -> None:
         """Stop the scheduler's threads and the store's connections (the engine stays)."""
@@ -107,7 +106,7 @@ class DataPlane:
             await asyncio.to_thread(self._scheduler.close)
             self._scheduler = None
         await self.store.close()
-        self._cpu.shutdown(wait=False)
+        self.workers.close()
 
     @property
     def engine(self) -> Engine:
@@ -131,10 +130,16 @@ class DataPlane:
                 "serving": {"engine_cpus": cpus, "limits": self.limits.as_json(),
                             "history_points_used": HISTORY_LIMIT}}
 
-    async def in_thread(self, call: Callable[..., Result], *args: Any) -> Result:
-        """``call(*args)`` on the plane's worker threads (CPU work, off the event loop)."""
-        return await asyncio.get_running_loop().run_in_executor(
-            self._cpu, functools.partial(call, *args))
+    async def in_thread(self, call: Callable[..., Result], *args: Any, bulk: bool = False
+                        ) -> Result:
+        """``call(*args)`` on a worker thread, off the event loop (``bulk``: a large
+        request's, on their own pool: service/core/workers.py)."""
+        return await self.workers.run(call, *args, bulk=bulk)
+
+    async def as_json(self, answer: PredictionAnswer | BatchAnswer) -> bytes:
+        """An answer as JSON, written on a worker thread (a large one on the large pool)."""
+        return await self.in_thread(answer_json, answer,
+                                    bulk=answer_size(answer) > LATENCY_LANE_AGENTS)
 
     # ------------------------------------------------------------------ sessions
     async def snapshot(self, owner: str, session_id: str, body: SnapshotRequest
@@ -142,7 +147,7 @@ class DataPlane:
         """Apply one snapshot to the caller's session (created by its first) and predict its
         agents; a refused (or cancelled) snapshot changes nothing stored."""
         check_session_id(session_id)
-        self.limits.check_snapshot(body)
+        bulk = self.limits.check_snapshot(body) > LATENCY_LANE_AGENTS
         engine = self.engine
         calibration = self.mode_calibration(engine, body.modes, "modes")
 
@@ -151,7 +156,7 @@ class DataPlane:
                                [tuple(d) for d in body.destinations], self.goal_config)
 
         async def apply(session: Session) -> tuple[SnapshotAnswer, Session]:
-            return await self.observe_and_predict(session, body, engine, calibration)
+            return await self.observe_and_predict(session, body, engine, calibration, bulk)
 
         try:
             answer, saved = await apply_snapshot(self.store, owner, session_id, create, apply)
@@ -164,27 +169,29 @@ class DataPlane:
         return answer
 
     async def observe_and_predict(self, session: Session, body: SnapshotRequest,
-                                  engine: Engine, calibration: ModeCalibration | None
-                                  ) -> tuple[SnapshotAnswer, Session]:
+                                  engine: Engine, calibration: ModeCalibration | None,
+                                  bulk: bool = False) -> tuple[SnapshotAnswer, Session]:
         """``body``'s answer and the session's next state (service/core/snapshots.py). Unless
         the graph reads IMM goals or the request asks for modes, the engine starts on the
         scene before the tracker takes the snapshot, and both run at once (the tracker's
         update and estimate are about a millisecond of a 20-agent snapshot)."""
         source, window = engine.card.goal_source, engine.window_steps
         early = not reads_imm_goals(engine) and calibration is None
-        step = await self.in_thread(checked, session, body, calibration, source, window, early)
+        step = await self.in_thread(checked, session, body, calibration, source, window, early,
+                                    bulk=bulk)
         pending = self.scene_call(engine, step.variants, body) if early else None
         try:
-            after, estimate = await self.in_thread(observed, step)
+            after, estimate = await self.in_thread(observed, step, bulk=bulk)
             if pending is None:
-                step = await self.in_thread(with_scene, step, estimate, source, window)
+                step = await self.in_thread(with_scene, step, estimate, source, window,
+                                            bulk=bulk)
                 pending = self.scene_call(engine, step.variants, body)
             predictions = await pending
         finally:
             if pending is not None:  # a refusal, an error or a cancel: drop what is left
                 pending.cancel()
         answer = await self.in_thread(answered, step, after, estimate, predictions,
-                                      self.model_info())
+                                      self.model_info(), bulk=bulk)
         return answer, after
 
     def scene_call(self, engine: Engine, variants: SceneVariants | None,
@@ -198,7 +205,8 @@ class DataPlane:
         session, _ = await self._store_call(self.store.load(owner, session_id))
         if session is None:
             raise session_not_found(session_id)
-        return await self.in_thread(session_state, session)
+        return await self.in_thread(session_state, session,
+                                    bulk=len(session.histories) > LATENCY_LANE_AGENTS)
 
     async def delete(self, owner: str, session_id: str) -> None:
         check_session_id(session_id)
@@ -240,25 +248,28 @@ class DataPlane:
     # ------------------------------------------------------------------ stateless
     async def predict(self, body: PredictRequest) -> PredictionAnswer:
         """One scene whose agents bring their own histories."""
-        self.limits.check_stateless([body], lambda _: "", "body")
+        bulk = self.limits.check_stateless([body], lambda _: "", "body") > LATENCY_LANE_AGENTS
         [(agents, candidates, now)] = await self.stateless_answers(self.engine, [body],
-                                                                   lambda _: "")
+                                                                   lambda _: "", bulk=bulk)
         return PredictionAnswer(None, now, ANNOTATION_STEP_S, body.frame_id,
                                 self.model_info(), agents, candidates)
 
     async def batch(self, body: BatchRequest) -> BatchAnswer:
         """Many scenes in as few engine calls as the scheduler makes; with futures, each
         agent's ADE/FDE and their means."""
-        self.limits.check_stateless(body.scenes, lambda s: f"scenes[{s}].", "scenes")
-        engine = self.engine
-        answers = await self.stateless_answers(engine, body.scenes, lambda s: f"scenes[{s}].",
-                                               check=scenes_in.check_futures)
-        return await self.in_thread(scenes_out.batch_answer, body, answers, self.model_info())
+        work = self.limits.check_stateless(body.scenes, lambda s: f"scenes[{s}].", "scenes")
+        bulk = work > LATENCY_LANE_AGENTS
+        answers = await self.stateless_answers(self.engine, body.scenes,
+                                               lambda s: f"scenes[{s}].",
+                                               check=scenes_in.check_futures, bulk=bulk)
+        return await self.in_thread(scenes_out.batch_answer, body, answers, self.model_info(),
+                                    bulk=bulk)
 
     async def stateless_answers(self, engine: Engine, bodies: Sequence[PredictRequest],
                                 prefix_of: Callable[[int], str],
                                 check: Callable[[Sequence[PredictRequest], list[list[Track]]],
-                                                None] | None = None) -> list[SceneAnswer]:
+                                                None] | None = None,
+                                bulk: bool = False) -> list[SceneAnswer]:
         """Each stateless scene's answer pieces, goals estimated from the histories: one
         engine call per module mask for every scene's variants, running while the tracker
         goes through the histories unless the graph reads IMM goals or a scene asks for modes
@@ -267,7 +278,7 @@ class DataPlane:
                         for i, body in enumerate(bodies)]
         estimates_first = reads_imm_goals(engine) or any(calibrations)
         prepared = await self.in_thread(self._stateless_scenes, engine, bodies, calibrations,
-                                        estimates_first, prefix_of, check)
+                                        estimates_first, prefix_of, check, bulk=bulk)
         tracks, nows, estimates, variants = prepared
         pending: list[tuple[list[int], asyncio.Future[list[ScenePrediction]]]] = []
         predictions: dict[int, list[ScenePrediction]] = {}
@@ -278,7 +289,8 @@ class DataPlane:
                 scenes = [scene for i in picked for scene in variants[i].scenes]  # type: ignore
                 pending.append((picked, self.engine_call(engine, scenes, mask)))
             if not estimates_first:
-                estimates = await self.in_thread(self.estimates_of, bodies, tracks, prefix_of)
+                estimates = await self.in_thread(self.estimates_of, bodies, tracks, prefix_of,
+                                                 bulk=bulk)
             for picked, future in pending:
                 answered = iter(await future)
                 for i in picked:
@@ -287,7 +299,7 @@ class DataPlane:
             for _, future in pending:  # a refusal, an error or a cancel: drop what is left
                 future.cancel()
         return await self.in_thread(scenes_out.stateless_pieces, bodies, tracks, nows, estimates,
-                                    variants, predictions)
+                                    variants, predictions, bulk=bulk)
 
     def _stateless_scenes(self, engine: Engine, bodies: Sequence[PredictRequest],
                           calibrations: list[ModeCalibration | None], estimates_first: bool,

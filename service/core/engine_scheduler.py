@@ -10,8 +10,8 @@ worker threads, off the event loop.
 - The bulk lane (one thread per engine parallel call, at a lower OS priority) serves the rest,
   cut into engine calls of at most ``BULK_CALL_AGENTS`` agents (a scene is never split), taken
   round-robin across the large requests waiting, so two batches share the lane and neither
-  holds it for its whole length. Running at nice +``BULK_NICE``, its threads take the CPU only
-  as the latency lane and the event loop leave it.
+  holds it for its whole length. Running at nice +``workers.BULK_NICE``, its threads take the
+  CPU only as the latency lane and the event loop leave it.
 
 A request's future cancelled (its client went away, its gRPC deadline passed, or it was
 refused after queueing) stops its remaining calls: its scenes not yet run are dropped and
@@ -23,8 +23,6 @@ from __future__ import annotations
 import asyncio
 import collections
 import logging
-import os
-import platform
 import queue
 import threading
 import time
@@ -32,6 +30,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from service.core.workers import lower_this_threads_priority
 from sfmgnet.cpus import set_thread_cpus
 from sfmgnet.engine import SceneInput, ScenePrediction
 
@@ -43,8 +42,6 @@ logger = logging.getLogger(__name__)
 LATENCY_LANE_AGENTS = 256
 #: Agents per engine call of the bulk lane (about 0.3 s of the default graph on one core).
 BULK_CALL_AGENTS = 1024
-#: OS priority of the bulk lane's threads, above the others' 0 (Linux: per thread).
-BULK_NICE = 10
 
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
 EngineCallHook = Callable[[float, int, int], None]
@@ -197,11 +194,7 @@ class EngineScheduler:
 
     # ------------------------------------------------------------------ the bulk lane
     def _bulk_work(self) -> None:
-        if platform.system() == "Linux":
-            try:  # a thread's own nice value (Linux schedules threads as tasks)
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BULK_NICE)
-            except OSError as error:
-                logger.info("bulk engine lane left at its priority: %s", error)
+        lower_this_threads_priority()
         while True:
             taken = self._next_bulk_call()
             if taken is None:

@@ -41,15 +41,19 @@ class Limits:
     def as_json(self) -> dict[str, int]:
         return asdict(self)
 
-    def check_snapshot(self, body: SnapshotRequest) -> None:
-        """Refuse a snapshot over a limit (ServiceError, LIMIT_EXCEEDED or OVER_WORK_BUDGET)."""
+    def check_snapshot(self, body: SnapshotRequest) -> int:
+        """Refuse a snapshot over a limit (ServiceError, LIMIT_EXCEEDED or OVER_WORK_BUDGET);
+        returns its work."""
         self.check_scene(body, len(body.agents), "")
-        self.check_work(scene_work(body, len(body.agents)), "body")
+        work = scene_work(body, len(body.agents))
+        self.check_work(work, "body")
+        return work
 
     def check_stateless(self, bodies: Sequence[PredictRequest],
-                        prefix_of: Callable[[int], str], field: str) -> None:
+                        prefix_of: Callable[[int], str], field: str) -> int:
         """Refuse stateless scenes over a limit; ``prefix_of(i)`` is scene i's field prefix
-        ("" for /v1/predict, "scenes[i]." for a batch), ``field`` the whole request's."""
+        ("" for /v1/predict, "scenes[i]." for a batch), ``field`` the whole request's.
+        Returns their work."""
         work = 0
         for s, body in enumerate(bodies):
             prefix = prefix_of(s)
@@ -60,6 +64,7 @@ class Limits:
                                      "points", self.max_history_points, "max_history_points")
             work += scene_work(body, len(body.agents))
         self.check_work(work, field)
+        return work
 
     def check_scene(self, body: SceneFields, n_agents: int, prefix: str) -> None:
         if n_agents > self.max_agents:

@@ -26,6 +26,7 @@ from pydantic import BaseModel, ValidationError
 from service.core.auth import ApiKeys
 from service.core.dataplane import DataPlane
 from service.core.errors import INTERNAL, ServiceError, validation_error
+from service.core.workers import BULK_BODY_BYTES
 from service.grpc.convert import (
     batch_json,
     batch_proto,
@@ -49,6 +50,11 @@ SERVICE_NAME = pb.DESCRIPTOR.services_by_name["Predictor"].full_name
 def grpc_code(error: ServiceError) -> grpc.StatusCode:
     """The status of ``error``: its kind's in the catalogue."""
     return grpc.StatusCode[error.kind.grpc_code]
+
+
+def large(message: Any) -> bool:
+    """Whether a request message is a large request's (its work on the bulk pool)."""
+    return message.ByteSize() > BULK_BODY_BYTES
 
 
 def validated(model: type[Model], convert: Callable[[Any], dict[str, Any]],
@@ -91,16 +97,17 @@ class PredictorServicer(pb_grpc.PredictorServicer):
     async def Predict(self, request: pb.PredictRequest, context: Context) -> pb.Prediction:
         async def call(_owner: str) -> pb.Prediction:
             body = await self.service.in_thread(validated, PredictRequest, predict_json,
-                                                request)
+                                                request, bulk=large(request))
             answer = await self.service.predict(body)
-            return await self.service.in_thread(prediction_proto, answer)
+            return await self.service.in_thread(prediction_proto, answer, bulk=large(request))
         return await self._answer(context, call)
 
     async def Batch(self, request: pb.BatchRequest, context: Context) -> pb.BatchResponse:
         async def call(_owner: str) -> pb.BatchResponse:
-            body = await self.service.in_thread(validated, BatchRequest, batch_json, request)
+            body = await self.service.in_thread(validated, BatchRequest, batch_json, request,
+                                                bulk=large(request))
             answer = await self.service.batch(body)
-            return await self.service.in_thread(batch_proto, answer)
+            return await self.service.in_thread(batch_proto, answer, bulk=large(request))
         return await self._answer(context, call)
 
     async def GetSession(self, request: pb.SessionRequest, context: Context

@@ -23,11 +23,11 @@ router = APIRouter(prefix="/v1", tags=["prediction"], dependencies=AUTHORIZED,
 async def predict(service: Service, body: Annotated[PredictRequest, Body(openapi_examples={
         "eth": {"summary": "a real ETH scene (frame 4769, 9 pedestrians, 2 groups)",
                 "value": example("eth_predict.json")}})]) -> Response:
-    return await json_response(await service.predict(body))
+    return await json_response(service, await service.predict(body))
 
 
 @router.post("/batch", response_model=BatchResponse, operation_id="batch",
              summary="Score many scenes",
              responses=problem_responses(*REFUSALS_OF_SCENES))
 async def batch(service: Service, body: BatchRequest) -> Response:
-    return await json_response(await service.batch(body))
+    return await json_response(service, await service.batch(body))

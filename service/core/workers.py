@@ -1,0 +1,68 @@
+"""The worker threads requests' CPU work runs on, off the event loop: one pool for small
+requests and one for large ones, so that a planner's snapshot never queues behind a batch
+being parsed, estimated and answered. (The engine's calls are the scheduler's,
+service/core/engine_scheduler.py, whose bulk lane runs at a lower OS priority; this pool does
+not: its threads hold the GIL most of the time, and one the OS put aside while holding it would
+keep every other thread waiting.)"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import os
+import platform
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
+logger = logging.getLogger(__name__)
+Result = TypeVar("Result")
+
+#: OS priority of the engine's bulk lane, above the others' 0 (Linux: per thread).
+BULK_NICE = 10
+#: A request body larger than this is a large request's: parsed on the bulk pool [bytes].
+BULK_BODY_BYTES = 64 * 1024
+#: Threads of each pool: enough that a small request's work never queues behind a few large
+#: ones', few enough that large ones share two cores without thrashing.
+SMALL_THREADS, BULK_THREADS = 4, 2
+
+
+def lower_this_threads_priority() -> None:
+    """Run the calling thread at nice +``BULK_NICE`` (Linux schedules threads as tasks; other
+    systems: left as it is)."""
+    if platform.system() != "Linux":
+        return
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BULK_NICE)
+    except OSError as error:
+        logger.info("a bulk thread left at its priority: %s", error)
+
+
+class Workers:
+    """The two pools (created on first use, shut down by :meth:`close`)."""
+
+    def __init__(self) -> None:
+        self._small: ThreadPoolExecutor | None = None
+        self._bulk: ThreadPoolExecutor | None = None
+
+    def pool(self, bulk: bool) -> ThreadPoolExecutor:
+        if bulk:
+            if self._bulk is None:
+                self._bulk = ThreadPoolExecutor(BULK_THREADS, thread_name_prefix="service-bulk")
+            return self._bulk
+        if self._small is None:
+            self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu")
+        return self._small
+
+    async def run(self, call: Callable[..., Result], *args: Any, bulk: bool = False) -> Result:
+        """``call(*args)`` on a worker thread (of the large requests' pool if ``bulk``)."""
+        return await asyncio.get_running_loop().run_in_executor(
+            self.pool(bulk), functools.partial(call, *args))
+
+    def close(self) -> None:
+        for pool in (self._small, self._bulk):
+            if pool is not None:
+                pool.shutdown(wait=False)
+        self._small = self._bulk = None
