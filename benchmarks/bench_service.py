@@ -55,7 +55,10 @@ class ConstantVelocityEngine:
         self.sha256 = "0" * 64
         self.ready = True
 
-    def predict(self, scenes: list[SceneInput], module_mask: Any = None) -> list[ScenePrediction]:
+    parallel_calls = 1
+
+    def predict(self, scenes: list[SceneInput], module_mask: Any = None, parallel: bool = True
+                ) -> list[ScenePrediction]:
         out = []
         for scene in scenes:
             velocity = (scene.window[:, -1] - scene.window[:, -2]) / 0.1

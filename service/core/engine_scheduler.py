@@ -40,8 +40,9 @@ logger = logging.getLogger(__name__)
 #: latency lane: 20 people with 8 candidate plans or 9 modes (180-200) do, a batch of 50
 #: scenes of 20 does not. At most this many more ride along in one latency call.
 LATENCY_LANE_AGENTS = 256
-#: Agents per engine call of the bulk lane (about 0.3 s of the default graph on one core).
-BULK_CALL_AGENTS = 1024
+#: Agents per engine call of the bulk lane: a 1,000-agent batch is two calls, one on each of
+#: the lane's threads (a 512-agent scene, about 0.3 s of the default graph on one core, is one).
+BULK_CALL_AGENTS = 512
 
 #: (engine seconds, scenes, requests) of every engine call, for the metrics.
 EngineCallHook = Callable[[float, int, int], None]
