@@ -32,6 +32,7 @@ def crowd_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_goals_eval_json_shape(data_root, crowd_file, tmp_path, capsys):
     out = tmp_path / "goals.json"
     assert main(["goals-eval", "--data-root", str(data_root), "--scenes", "eth,zara01",
@@ -50,6 +51,7 @@ def test_goals_eval_json_shape(data_root, crowd_file, tmp_path, capsys):
     assert zara["imm"] == zara["imm+destinations"]
 
 
+@pytest.mark.slow
 def test_imm_beats_the_heading_on_synthetic_windows(crowd_file):
     """With the observed social forces as known inputs, on exact positions and under 5 cm of
     annotation noise (what the issue asks; measured on the test split in docs/experiments.md)."""

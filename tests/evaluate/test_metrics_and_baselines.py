@@ -137,6 +137,7 @@ def test_network_predictor_runs_through_the_harness(tmp_path):
         load_network(tmp_path / "other.pt")
 
 
+@pytest.mark.slow
 def test_plot_case_cli(data_root, tmp_path, capsys):
     out, forces = tmp_path / "case.png", tmp_path / "forces.png"
     assert main(["plot-case", "--data-root", str(data_root), "--out", str(out),

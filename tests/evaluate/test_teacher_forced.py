@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 
 from sfmgnet.data.base import Recording, Tracks
@@ -50,6 +51,7 @@ def test_teacher_forced_cv_beats_honest_cv_by_knowing_the_future():
     assert leaked["ade"] < 0.2 * honest["ade"], (leaked, honest)
 
 
+@pytest.mark.slow
 def test_teacher_forced_network_depends_on_the_future_and_the_rollout_does_not():
     torch.manual_seed(0)
     net = SFMGNet().double().eval()

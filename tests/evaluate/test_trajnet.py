@@ -89,6 +89,7 @@ class Wobbly:
 
 @pytest.mark.parametrize("predictor", [ConstantVelocity("cv", 1), ConstantVelocity("cv3", 3),
                                        Wobbly()], ids=lambda p: p.name)
+@pytest.mark.slow
 def test_our_scores_are_trajnets_to_1e6(converted, predictor, tmp_path):
     _, folder = converted
     truth = folder / "zara01_busy.ndjson"

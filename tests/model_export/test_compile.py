@@ -38,6 +38,7 @@ def shipped_copy(tmp_path: Path, name: str = "sfmgnet") -> Path:
     return tmp_path / f"{name}.onnx"
 
 
+@pytest.mark.slow
 def test_the_shipped_buckets_serve_one_scene_and_onnxruntime_the_rest():
     # One call at a time, so two scenes share one call (with parallel calls each could be a
     # single-scene call of its own, which the compiled path then serves).
@@ -59,6 +60,7 @@ def test_the_shipped_buckets_serve_one_scene_and_onnxruntime_the_rest():
         assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
 
 
+@pytest.mark.slow
 def test_a_changed_artifact_or_a_missing_runtime_leaves_onnxruntime_alone(tmp_path,
                                                                           monkeypatch):
     model = shipped_copy(tmp_path)
@@ -82,6 +84,7 @@ def test_a_changed_artifact_or_a_missing_runtime_leaves_onnxruntime_alone(tmp_pa
     assert positions(engine, scenes(2, 8))[0].shape == (2, 12, 2)
 
 
+@pytest.mark.slow
 def test_a_bucket_compiled_from_the_graph_predicts_what_the_graph_does(tmp_path):
     """The build step itself (iree-import-onnx, iree-compile) on the fast graph, one bucket."""
     model = shipped_copy(tmp_path, "sfmgnet-fast")

@@ -54,6 +54,7 @@ def test_one_graph_with_metadata(exported):
     assert metadata["nodes"] == len(model.graph.node)
 
 
+@pytest.mark.slow
 def test_parity_with_torch_on_random_scenes_and_edge_cases(exported):
     weights, out, _ = exported
     from sfmgnet.nn.weights import load_network
@@ -116,6 +117,7 @@ def test_importing_the_engine_does_not_import_torch():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+@pytest.mark.slow
 def test_a_graph_evaluating_the_network_every_fourth_step_matches_torch(exported, tmp_path):
     weights, _, _ = exported
     out = tmp_path / "fast.onnx"
@@ -145,6 +147,7 @@ def test_the_shipped_onnx_is_the_shipped_weights(shipped: Path, evaluate_every: 
     assert engine.ready and engine.sha256 == card["onnx_sha256"]
 
 
+@pytest.mark.slow
 def test_parallel_calls_give_the_same_predictions_and_errors_name_the_callers_index(exported):
     _, out, _ = exported
     rng = np.random.default_rng(5)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from model_export.onnx_export import example_inputs
@@ -132,6 +133,7 @@ def test_the_estimate_reads_every_fourth_window_position():
     assert torch.equal(track[:, :, 0], x["window"][:, :, -TRACK_WINDOW_STEPS])
 
 
+@pytest.mark.slow
 def test_rollout_rotates_and_mirrors_with_the_scene():
     net, x = trained_like(), batch(seed=4)
     angle = 0.7
@@ -150,6 +152,7 @@ def test_rollout_rotates_and_mirrors_with_the_scene():
     assert torch.allclose((plain @ rotation.T)[real], rotated[real], atol=1e-7)
 
 
+@pytest.mark.slow
 def test_calibrated_weights_round_trip(tmp_path):
     net = trained_like()
     save_network(net, tmp_path / "w.pt")

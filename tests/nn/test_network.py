@@ -117,6 +117,7 @@ def test_interpolated_window_of_straight_motion_is_exact():
                                                   0.4), window)
 
 
+@pytest.mark.slow
 def test_rollout_shapes_and_padding(net):
     window = straight_windows(2, 3)
     mask = torch.tensor([[True, True, True], [True, False, False]])
@@ -135,6 +136,7 @@ def test_rollout_shapes_and_padding(net):
     assert math.isfinite(result.positions.abs().max().item())
 
 
+@pytest.mark.slow
 def test_the_network_evaluated_every_fourth_step_holds_its_accelerations(net):
     window = straight_windows(2, 3)
     mask = torch.ones(2, 3, dtype=torch.bool)

@@ -62,6 +62,7 @@ def pysocialforce_group_forces(psf, pos, vel, goal, groups, S_vis, S_att, fov_de
     return gaze.get_force(), coherence.get_force()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(25))
 def test_group_forces_match_pysocialforce(psf, seed):
     rng = np.random.default_rng(seed)

@@ -11,11 +11,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 EXAMPLES_PER_OPERATION = os.environ.get("SFMGNET_FUZZ_EXAMPLES", "25")
 SEED = os.environ.get("SFMGNET_FUZZ_SEED", "0")
 CONFIG = Path(__file__).with_name("schemathesis.toml")
 
 
+@pytest.mark.slow
 def test_schemathesis_finds_nothing_with_every_check_and_phase(server):
     st = Path(sys.executable).parent / "st"
     run = subprocess.run(

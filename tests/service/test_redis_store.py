@@ -71,6 +71,7 @@ def trajectories(body: dict) -> list:
     return [(a["id"], a["status"], a["trajectory"]) for a in body["agents"]]
 
 
+@pytest.mark.slow
 def test_two_servers_and_a_restart_predict_exactly_what_one_process_does(
         redis_url, client, snapshot_body):
     snapshots = sequence(snapshot_body, 6)
@@ -99,6 +100,7 @@ def test_two_servers_and_a_restart_predict_exactly_what_one_process_does(
             process.kill()
 
 
+@pytest.mark.slow
 def test_concurrent_writers_lose_no_snapshot(redis_url, snapshot_body):
     first, url_a = start_service(redis_url)
     second, url_b = start_service(redis_url)
@@ -139,6 +141,7 @@ def wait_until(condition, timeout_s: float = 20.0) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
     require_redis()
     port, grpc_port = free_port(), free_port()
@@ -182,6 +185,7 @@ def test_a_redis_outage_is_a_clean_503_that_heals(snapshot_body):
         redis_process.kill()
 
 
+@pytest.mark.slow
 def test_several_workers_need_the_shared_store(redis_url, capsys, snapshot_body):
     from sfmgnet.cli import main
 

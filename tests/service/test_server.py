@@ -60,6 +60,7 @@ def test_connection_errors_are_retried_with_backoff_then_raised():
     assert time.perf_counter() - started >= 0.3  # 0.1 + 0.2 of backoff
 
 
+@pytest.mark.slow
 def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     from sfmgnet.data import load_scene
     from sfmgnet.engine import Engine
@@ -92,6 +93,7 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     assert differences.max() < 1e-4, np.sort(differences)[-5:]
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones(
         predict_body):
     running = start_server()

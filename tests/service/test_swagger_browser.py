@@ -6,7 +6,10 @@ The browser is tests/service/conftest.py's ``browser`` fixture."""
 
 from __future__ import annotations
 
+import pytest
 
+
+@pytest.mark.slow
 def test_swagger_renders_offline_and_try_it_out_predicts(server, browser):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait

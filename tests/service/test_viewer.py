@@ -21,6 +21,7 @@ from tests.service.conftest import moved, start_server
 SCREENSHOT = Path("test-output/viewer.png")
 
 
+@pytest.mark.slow
 def test_the_page_draws_a_live_session_and_the_selected_persons_forces(server, browser,
                                                                        snapshot_body):
     from selenium.webdriver.common.by import By
@@ -56,6 +57,7 @@ def test_the_page_draws_a_live_session_and_the_selected_persons_forces(server, b
     print(f"viewer screenshot: {SCREENSHOT.resolve()}")
 
 
+@pytest.mark.slow
 def test_a_viewer_opened_after_a_replay_draws_it_at_once(server, browser, snapshot_body):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait

@@ -32,6 +32,7 @@ def test_shape_and_counts(crowd):
     assert not crowd.active[~np.broadcast_to(crowd.agent_mask[:, None], crowd.active.shape)].any()
 
 
+@pytest.mark.slow
 def test_no_agent_ends_up_in_or_beyond_a_wall(crowd):
     walls = crossing_walls(CrowdConfig().crossing)
     active = crowd.active

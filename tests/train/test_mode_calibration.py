@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sfmgnet.goals.modes import ModeCalibration
 from sfmgnet.train.mode_calibration import choose_uniform_weight, fit_mode_calibration
@@ -40,6 +41,7 @@ def drawn(calibration: ModeCalibration, n: int, seed: int) -> tuple[np.ndarray, 
     return ade, ranked_mu
 
 
+@pytest.mark.slow
 def test_the_uniform_weight_is_what_scenes_that_differ_need_and_none_when_they_agree():
     sharp = ModeCalibration((0.0, 1.5, 0.5, -0.5, -1.5, -2.5), 1.0)
     flat = ModeCalibration((0.0, 0.2, 0.1, 0.0, -0.1, -0.2), 0.1)

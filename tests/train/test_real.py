@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 
 from model_export.onnx_export import RolloutGraph, export_rollout
@@ -32,6 +33,7 @@ def eth(data_root):
     return scene_windows(load_scene(data_root, "eth"))
 
 
+@pytest.mark.slow
 def test_changing_any_future_annotation_changes_no_input(data_root):
     windows = eth(data_root).select(np.arange(40))
     rng = np.random.default_rng(0)
@@ -60,6 +62,7 @@ def test_time_split_shares_no_annotation(data_root):
     assert last_train_frame < windows.start_frame[validation].min()
 
 
+@pytest.mark.slow
 def test_a_few_steps_lower_the_loss_and_the_result_exports_with_parity(data_root, tmp_path):
     windows = eth(data_root).select(np.arange(0, 900, 30))  # 30 entries over the recording
     train, _ = time_split(windows, 0.2)

@@ -43,6 +43,7 @@ def test_samples_targets_are_the_simulator_forces(crowd):
                                    torch.tensor(1.0), atol=1e-5))
 
 
+@pytest.mark.slow
 def test_every_stage_learns_and_training_resumes(crowd, tmp_path):
     crowd, _ = crowd
     train = build_samples(crowd, "train", GoalConfig(), SFMGParams(), max_samples=6000)
@@ -83,6 +84,7 @@ def test_every_stage_learns_and_training_resumes(crowd, tmp_path):
         torch.testing.assert_close(a, b)
 
 
+@pytest.mark.slow
 def test_train_cli_writes_weights_and_card(crowd, tmp_path, capsys):
     _, path = crowd
     out = tmp_path / "models"
@@ -118,6 +120,7 @@ def test_annotation_windows_are_made_as_at_inference(crowd):
     torch.testing.assert_close(noisy.targets, clean.targets)
 
 
+@pytest.mark.slow
 def test_retraining_one_stage_from_given_weights(crowd, tmp_path, capsys):
     _, path = crowd
     first = tmp_path / "first"
