@@ -40,7 +40,8 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest
 
-# Everything but the tests marked slow (the 60 s load runs, the wheel install): for iteration.
+# Everything but the tests marked slow (more than a few seconds each: training, parity, real
+# servers, browsers, load runs, the wheel install): for iteration.
 test-fast: lint
 	$(BIN)/python -m pytest -m "not slow"
 
