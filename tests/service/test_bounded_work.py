@@ -110,6 +110,15 @@ def test_repeated_largest_requests_do_not_grow_the_servers_memory(busy):
     assert max(after[2:]) - after[1] <= 40.0, after
 
 
+def engine_heavy(seed: int) -> dict:
+    """As much engine work as the server takes (128 agents × 16 futures) for little else: 8
+    observations each, all at the same times (a quick goal estimate)."""
+    body = largest_predict(seed)
+    for agent in body["agents"]:
+        agent["history"] = [[0.1 * k, *point[1:]] for k, point in enumerate(agent["history"][-8:])]
+    return body
+
+
 @pytest.mark.slow
 def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
     def metric(name: str) -> float:
@@ -118,10 +127,10 @@ def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
                    if line.startswith(name))
 
     def gone_away(call) -> float:
-        """Scenes dropped when ``call`` gives up on a batch queued behind two others."""
+        """Scenes dropped when ``call`` gives up on a request queued behind two others."""
         before = metric("sfmgnet_engine_dropped_scenes_total")
-        others = [in_background(busy.url, [("/v1/batch", largest_batch(k))]) for k in (2, 3)]
-        time.sleep(0.5)  # their scenes are queued: the bulk lane is busy
+        others = [in_background(busy.url, [("/v1/predict", engine_heavy(k))]) for k in (2, 3)]
+        time.sleep(0.5)  # their engine calls are queued: the bulk lane is busy
         call()
         deadline = time.monotonic() + 60
         while (metric("sfmgnet_engine_dropped_scenes_total") == before
@@ -134,16 +143,16 @@ def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
 
     def rest() -> None:
         with pytest.raises(httpx.ReadTimeout):
-            httpx.post(f"{busy.url}/v1/batch", json=largest_batch(4), timeout=1.5)
+            httpx.post(f"{busy.url}/v1/predict", json=engine_heavy(4), timeout=1.5)
 
     def grpc_deadline() -> None:
         target = busy.grpc_target  # type: ignore[attr-defined]
         with GrpcPredictorClient(target, timeout_s=1.5) as client, \
                 pytest.raises(grpc.RpcError) as late:
-            client.batch(largest_batch(5)["scenes"])
+            client.predict(engine_heavy(5))
         assert late.value.code() == grpc.StatusCode.DEADLINE_EXCEEDED
 
     assert gone_away(rest) > 0, "the disconnected client's engine work still ran"
-    assert metric('sfmgnet_requests_total{method="POST",route="/v1/batch",status="499"}') >= 1
+    assert metric('sfmgnet_requests_total{method="POST",route="/v1/predict",status="499"}') >= 1
     assert gone_away(grpc_deadline) > 0, "the expired RPC's engine work still ran"
     assert httpx.get(f"{busy.url}/readyz", timeout=10).status_code == 200
