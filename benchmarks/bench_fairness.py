@@ -135,7 +135,9 @@ class Recorder:
         return {"requests": len(values), "statuses": self.statuses[name],
                 "p50_ms": round(statistics.median(values), 1),
                 "p99_ms": round(values[min(len(values) - 1, int(0.99 * len(values)))], 1),
-                "max_ms": round(values[-1], 1)}
+                "max_ms": round(values[-1], 1),
+                "over_100_ms": sum(v > 100 for v in values),
+                "over_50_ms": sum(v > 50 for v in values)}
 
 
 async def run(url: str, pid: int, seconds: float, predict_clients: int, batch_clients: int
