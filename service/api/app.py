@@ -48,7 +48,7 @@ DESCRIPTION = ("Pedestrian trajectory prediction with a physics-informed network
 
 def pin_event_loop(engine_cpu: int, allowed: frozenset[int] | None) -> frozenset[int] | None:
     """Move the calling thread (the event loop's) off ``engine_cpu``, and return the CPU set
-    for the engine's worker thread; None where the OS cannot pin threads.
+    for the engine's latency lane; None where the OS cannot pin threads.
 
     Raises:
         ValueError: ``engine_cpu`` is not one of ``allowed`` or leaves no other CPU.
@@ -61,7 +61,7 @@ def pin_event_loop(engine_cpu: int, allowed: frozenset[int] | None) -> frozenset
                          f"{sorted(allowed)}; it must be one of them and leave another for "
                          "the event loop")
     set_thread_cpus(allowed - {engine_cpu})
-    logger.info("engine worker on CPU %d, event loop on %s", engine_cpu,
+    logger.info("engine latency lane on CPU %d, event loop on %s", engine_cpu,
                 sorted(allowed - {engine_cpu}))
     return frozenset({engine_cpu})
 

@@ -28,9 +28,9 @@ ENV_PREFIX = "SFMGNET_"
 
 
 def parse_engine_cpu(option: str) -> int | None:
-    """The engine worker's CPU for ``option``: 'auto' is the last CPU this process may use if
-    it has two or more (the event loop keeps the others), 'none' (or empty) no pinning, or a
-    CPU number.
+    """The CPU of the engine's latency lane for ``option``: 'auto' is the last CPU this
+    process may use if it has two or more (the event loop keeps the others), 'none' (or empty)
+    no pinning, or a CPU number.
 
     Raises:
         ValueError: anything else, or a CPU this process may not use or that leaves no other.
@@ -85,8 +85,9 @@ class Settings(BaseSettings):
         workers: server processes (more than one needs the Redis store).
         grpc_port: serve gRPC on this port too (None: REST only); grpc_host: its address
             (None: ``host``).
-        engine_cpu: run the engine's worker thread on this CPU only and the event loop on the
-            others, so the engine keeps a core and its cache to itself (a 20-agent snapshot
+        engine_cpu: run the engine's latency lane (service/core/engine_scheduler.py) on this
+            CPU only and the event loop on the others, so small requests' engine calls keep a
+            core and its cache to themselves (a 20-agent snapshot
             took 1.7 ms less of 10 on 2 cores, docs/benchmarks.md); None: no pinning. Given
             as 'auto' (the default: the last CPU when one worker runs on two or more), 'none'
             or a number; with several workers only 'auto' or 'none' (then none pins: they

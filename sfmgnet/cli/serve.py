@@ -35,7 +35,7 @@ SERVE_FLAGS: dict[str, tuple[str, Any, str]] = {
     "--session-store": ("session_store", str, "'memory' (one process) or a Redis URL shared by "
                                               "every worker and replica, e.g. "
                                               "redis://127.0.0.1:6379/0"),
-    "--engine-cpu": ("engine_cpu", str, "run the engine's worker thread on this CPU and the "
+    "--engine-cpu": ("engine_cpu", str, "run the engine's latency lane on this CPU and the "
                                         "event loop on the others: 'auto' (the last CPU, with "
                                         "one worker on two or more CPUs), 'none', or a CPU "
                                         "number"),
