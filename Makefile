@@ -13,6 +13,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
 	bench-ros \
+	bench-fairness \
 	train-real loso \
 	loso-modes loso-collisions loso-conditional \
 	export openapi clean
@@ -40,7 +41,8 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest
 
-# Everything but the tests marked slow (the 60 s load runs, the wheel install): for iteration.
+# Everything but the tests marked slow (more than a few seconds each: training, parity, real
+# servers, browsers, load runs, the wheel install): for iteration.
 test-fast: lint
 	$(BIN)/python -m pytest -m "not slow"
 
@@ -64,6 +66,10 @@ bench-planner: $(STAMP)
 # time and as fast as answered (about 12 min on 2 busy cores).
 bench-ros: $(STAMP)
 	$(BIN)/python benchmarks/bench_ros_replay.py
+# The largest requests the limits accept, back to back, against /healthz and a planner's
+# 20-agent snapshots; the server's memory (docs/benchmarks.md, about 2 min).
+bench-fairness: $(STAMP)
+	$(BIN)/python benchmarks/bench_fairness.py --seconds 90
 
 # Needs redis-server on PATH for the Redis rows; run it again with
 # ARGS="--model models/sfmgnet-fast.onnx" for the fast graph.

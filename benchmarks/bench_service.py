@@ -35,11 +35,12 @@ import orjson
 import uvicorn
 
 from clients.load import Connection
-from service.app import create_app
+from service.api.app import create_app
+from service.core.settings import Settings
 from service.server import uvicorn_options
-from service.settings import Settings, parse_engine_cpu
 from sfmgnet.contract import HORIZON_STEPS, PREDICTED_FORCES
 from sfmgnet.engine import SceneInput, ScenePrediction
+from sfmgnet.model_card import ModelCard
 
 N_AGENTS = 20
 
@@ -48,12 +49,16 @@ class ConstantVelocityEngine:
     """Stands in for the engine: the window's last displacement carried on, zero forces."""
 
     def __init__(self) -> None:
-        self.card = {"version": "cv", "goal_source": "heading3"}
+        self.card = ModelCard(version="cv", onnx_sha256="0" * 64, contract={},
+                              goal_source="heading3")
         self.window_steps = 10
         self.sha256 = "0" * 64
         self.ready = True
 
-    def predict(self, scenes: list[SceneInput], module_mask: Any = None) -> list[ScenePrediction]:
+    parallel_calls = 1
+
+    def predict(self, scenes: list[SceneInput], module_mask: Any = None, parallel: bool = True
+                ) -> list[ScenePrediction]:
         out = []
         for scene in scenes:
             velocity = (scene.window[:, -1] - scene.window[:, -2]) / 0.1
@@ -65,13 +70,12 @@ class ConstantVelocityEngine:
         return out
 
     def describe(self) -> dict[str, Any]:
-        return self.card
+        return self.card.to_json()
 
 
 def serve_constant_velocity(port: int) -> None:
     """A server process like ``sfmgnet serve``'s, with the constant-velocity engine."""
-    settings = Settings(model_path=Path("models/sfmgnet.onnx"),
-                        engine_cpu=parse_engine_cpu("auto"))
+    settings = Settings(port=port)  # engine_cpu 'auto', as `sfmgnet serve`
     options = {**uvicorn_options("127.0.0.1", port), "log_level": "warning"}
     uvicorn.run(create_app(settings, engine=ConstantVelocityEngine()), **options)
 

@@ -1,7 +1,8 @@
 """Typed gRPC client of ``sfmgnet.v1.Predictor``. It takes the same request bodies as the REST
 client (dicts in the REST shape, converted with the server's own converters) and returns the
 protobuf messages (:func:`prediction_response` reads one as the REST client's model);
-refusals raise ``grpc.RpcError`` with the REST message as details."""
+refusals raise ``grpc.RpcError`` with the REST message as details (over ``StreamSession``,
+:class:`StreamSnapshotRefusedError` with the problem, and the stream goes on)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from typing import Any
 
 import grpc
 
-from service.grpc_convert import batch_message, predict_message, snapshot_message
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2 as pb
-from service.grpc_gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
+from service.grpc.convert import batch_message, predict_message, snapshot_message
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2 as pb
+from service.grpc.gen.sfmgnet.v1 import predictor_pb2_grpc as pb_grpc
 from service.schemas import PredictionResponse
 from sfmgnet.contract import PREDICTED_FORCES
 
@@ -55,8 +56,9 @@ class GrpcPredictorClient:
                                 timeout=self.timeout_s, metadata=self.metadata)
 
     def stream_session(self, session_id: str, snapshots: Iterable[dict[str, Any]]
-                       ) -> Iterator[pb.Prediction]:
-        """Send snapshots as they come; yields one prediction per snapshot, in order."""
+                       ) -> Iterator[pb.StreamReply]:
+        """Send snapshots as they come; yields one reply per snapshot, in order: its
+        ``prediction``, or the ``error`` that refused it (the stream goes on)."""
         return self.stub.StreamSession((snapshot_message(session_id, s) for s in snapshots),
                                        metadata=self.metadata)
 
@@ -65,18 +67,27 @@ class GrpcPredictorClient:
         return SessionStream(self, session_id)
 
 
+class StreamSnapshotRefusedError(Exception):
+    """A snapshot ``StreamSession`` refused (its ``problem``: the REST problem's fields); the
+    stream goes on with the next one."""
+
+    def __init__(self, problem: pb.Problem) -> None:
+        super().__init__(f"{problem.status} {problem.title}: {problem.detail}")
+        self.problem = problem
+
+
 class SessionStream:
     """A session's snapshots sent over one ``StreamSession`` call, each waiting for its
-    prediction before the next is sent (what a robot's perception loop does). A refused
-    snapshot ends the call on the server (``grpc.RpcError``, the REST message as details); the
-    next snapshot opens a new one, so one refusal does not end the replay."""
+    answer before the next is sent (what a robot's perception loop does). A refused snapshot
+    raises :class:`StreamSnapshotRefusedError` and the call goes on; a call the server ends (a wrong
+    key, the server gone) raises ``grpc.RpcError`` and the next snapshot opens a new one."""
 
     def __init__(self, client: GrpcPredictorClient, session_id: str) -> None:
         self.client, self.session_id = client, session_id
         self._requests: queue.Queue[pb.Snapshot | None] | None = None
-        self._responses: Iterator[pb.Prediction] | None = None
+        self._responses: Iterator[pb.StreamReply] | None = None
 
-    def _open(self) -> tuple[queue.Queue[pb.Snapshot | None], Iterator[pb.Prediction]]:
+    def _open(self) -> tuple[queue.Queue[pb.Snapshot | None], Iterator[pb.StreamReply]]:
         requests: queue.Queue[pb.Snapshot | None] = queue.Queue()
 
         def sent() -> Iterator[pb.Snapshot]:
@@ -95,10 +106,13 @@ class SessionStream:
             requests, responses = self._requests, self._responses
         requests.put(snapshot_message(self.session_id, body))
         try:
-            return next(responses)
+            reply = next(responses)
         except grpc.RpcError:
             self._requests = self._responses = None  # the call is over
             raise
+        if reply.WhichOneof("reply") == "error":
+            raise StreamSnapshotRefusedError(reply.error)
+        return reply.prediction
 
     def close(self) -> None:
         """End the call (the session stays on the server)."""

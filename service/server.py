@@ -6,7 +6,7 @@ import logging
 import os
 from typing import Any
 
-from service.settings import Settings
+from service.core.settings import Settings
 
 logger = logging.getLogger("service")
 
@@ -21,20 +21,20 @@ def uvicorn_options(host: str, port: int) -> dict[str, Any]:
             "timeout_keep_alive": 75}
 
 
-def run(settings: Settings, host: str, port: int) -> None:
+def run(settings: Settings) -> None:
     """Serve until interrupted. With several workers each builds its app from the
     environment, which these settings are written into first (none pins a CPU)."""
     import uvicorn
 
-    from service.app import create_app
+    from service.api.app import create_app
 
     if settings.api_keys:
         logger.info("bearer auth on for /v1 (%d key%s)", len(settings.api_keys),
                     "s" * (len(settings.api_keys) > 1))
-    options = uvicorn_options(host, port)
+    options = uvicorn_options(settings.host, settings.port)
     if settings.workers > 1:
         os.environ.update(settings.environment())
-        uvicorn.run("service.app:app_from_env", factory=True, workers=settings.workers,
+        uvicorn.run("service.api.app:app_from_env", factory=True, workers=settings.workers,
                     **options)
         return
     uvicorn.run(create_app(settings), **options)

@@ -4,13 +4,15 @@ included), and files and functions small enough to read."""
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 #: The project's packages (the roots of every module this test follows).
 PACKAGES = ("sfmgnet", "service", "clients", "model_export")
 #: Generated code, left as the generator writes it.
-GENERATED = ("service/grpc_gen/",)
+GENERATED = ("service/grpc/gen/",)
 MAX_FILE_LINES = 400
 MAX_FUNCTION_LINES = 120
 
@@ -99,13 +101,47 @@ def test_serving_code_never_imports_training_code():
             stack.extend(edges.get(current, ()))
 
 
+def serving_modules() -> list[str]:
+    """Every module of the service and the clients (generated code included: it is imported)."""
+    names = []
+    for package in ("service", "clients"):
+        for path in sorted(Path(package).rglob("*.py")):
+            parts = list(path.with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            names.append(".".join(parts))
+    return names
+
+
+def imported_in_a_fresh_process(names: list[str]) -> set[str]:
+    """The top-level packages loaded by importing ``names`` in a new interpreter."""
+    code = ("import importlib, sys\n"
+            f"for name in {names!r}:\n"
+            "    importlib.import_module(name)\n"
+            "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
+    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                          text=True)
+    return set(done.stdout.split())
+
+
+def test_serving_imports_no_torch_when_it_runs():
+    """What the static walk above proves, at run time: importing every module of the service
+    (the app, the gRPC servicer, the server, the core) and the clients loads no torch; and the
+    check can fail: the network's module does load it."""
+    names = serving_modules()
+    assert {"service.api.app", "service.grpc.server", "service.server",
+            "service.core.dataplane", "clients.grpc_client"} <= set(names)
+    assert "torch" not in imported_in_a_fresh_process(names)
+    assert "torch" in imported_in_a_fresh_process(["sfmgnet.nn.modules"])
+
+
 def test_routes_compute_no_physics():
     """A route may use the service's own modules and the web framework, nothing of the
     library's physics, network or engine."""
     found = modules()
     known = set(found)
     for module, path in found.items():
-        if not module.startswith("service.routes"):
+        if not module.startswith("service.api.routes"):
             continue
         for target, line in imports(module, path, known):
             assert target.startswith("service."), f"{path}:{line} imports {target}"
@@ -117,6 +153,44 @@ def test_routes_compute_no_physics():
         assert third_party <= {"__future__", "typing", "json", "functools", "importlib",
                                "collections", "fastapi", "starlette", "orjson", "service"}, (
             path, third_party)
+
+
+def test_the_service_core_imports_no_transport_and_grpc_no_rest():
+    """service.core is what both transports call: it imports neither; gRPC imports nothing of
+    REST; REST imports gRPC only where the app starts it (service/api/app.py)."""
+    found = modules()
+    known = set(found)
+    allowed = {"service.core": (), "service.grpc": ("service.api",),
+               "service.api": ("service.grpc",)}
+    offences = []
+    for module, path in found.items():
+        layer = next((name for name in allowed if module.startswith(name)), None)
+        if layer is None:
+            continue
+        forbidden = ("service.api", "service.grpc") if layer == "service.core" else allowed[layer]
+        for target, line in imports(module, path, known):
+            if target.startswith(forbidden) and not (
+                    module == "service.api.app" and target == "service.grpc.server"):
+                offences.append(f"{path}:{line} imports {target}")
+    assert not offences, offences
+
+
+def test_only_the_error_catalogue_names_status_codes():
+    """An error's HTTP status and gRPC code are chosen in service/core/errors.py alone: no
+    other module of the service names a ``grpc.StatusCode`` member or answers a literal 4xx or
+    5xx status."""
+    offences = []
+    for module, path in modules().items():
+        if not module.startswith("service") or module == "service.core.errors":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute)
+                    and node.value.attr == "StatusCode"):
+                offences.append(f"{path}:{node.lineno} StatusCode.{node.attr}")
+            if isinstance(node, ast.keyword) and node.arg == "status_code" and isinstance(
+                    node.value, ast.Constant) and int(node.value.value) >= 400:
+                offences.append(f"{path}:{node.value.lineno} status_code={node.value.value}")
+    assert not offences, offences
 
 
 def test_no_import_cycle_anywhere():

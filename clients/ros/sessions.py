@@ -16,7 +16,7 @@ from typing import Any, Protocol
 import grpc
 import httpx
 
-from clients.grpc_client import GrpcPredictorClient, prediction_response
+from clients.grpc_client import GrpcPredictorClient, StreamSnapshotRefusedError, prediction_response
 from clients.http_client import SFMGNetAPIError, SFMGNetClient
 from service.schemas import PredictionResponse
 
@@ -84,6 +84,12 @@ class GrpcSession:
     def send(self, body: dict[str, Any]) -> PredictionResponse:
         try:
             return prediction_response(self.stream.snapshot(body))
+        except StreamSnapshotRefusedError as refused:  # the stream goes on
+            problem = refused.problem
+            if problem.status in REFUSED_STATUSES:
+                raise SnapshotRefusedError(f"{problem.status}: {problem.detail}") from None
+            raise ServiceError(f"grpc: {self.target}: {problem.status} {problem.title}: "
+                               f"{problem.detail}") from None
         except grpc.RpcError as error:
             if error.code() in REFUSED_CODES:
                 raise SnapshotRefusedError(f"{error.code().name}: {error.details()}") from None

@@ -42,6 +42,19 @@ def observed_mean_speed(history: np.ndarray, history_mask: np.ndarray, step_s: f
     step = np.linalg.norm(history[:, :, 1:] - history[:, :, :-1], axis=-1)
     count = both.sum(axis=-1)
     return np.where(both, step, 0.0).sum(axis=-1) / np.maximum(count, 1) / step_s
+def mode_displacement_errors(futures: np.ndarray, truth: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """Each future's average and final displacement error [m] (minADE_M / minFDE_M are their
+    minima over the M futures).
+
+    Args:
+        futures: (N, M, T, 2) [m], M futures of each of N targets; truth: (N, T, 2) [m].
+
+    Returns:
+        (ade, fde), each (N, M).
+    """
+    distance = np.linalg.norm(futures - truth[:, None], axis=-1)  # (N, M, T)
+    return distance.mean(axis=2), distance[:, :, -1]
 
 
 def near_collisions(positions: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from sfmgnet.contract import GOAL_SOURCES
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.modules import MODULES, SFMGNet
-from sfmgnet.nn.weights import load_network, save_network
+from sfmgnet.nn.weights import CARD_NAME, WEIGHTS_NAME, load_network, save_network
 from sfmgnet.train.real import (
     RealTrainConfig,
     RealTrainResult,
@@ -34,8 +34,6 @@ from sfmgnet.train.real import (
 
 logger = logging.getLogger(__name__)
 
-WEIGHTS_NAME = "sfmgnet.pt"
-CARD_NAME = "sfmgnet.train.json"
 
 
 def initial_network(init: Path | None) -> CalibratedSFMGNet:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,7 +172,7 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
     tracker takes it; if the tracker then refuses it, nothing of it stays."""
     from sfmgnet.goals.tracker import GoalTracker
 
-    assert client.app.state.service.engine.card["goal_source"] != "imm"
+    assert client.app.state.service.engine.card.goal_source != "imm"
     client.post("/v1/sessions/t/snapshots", json=snapshot_body)
     client.post("/v1/sessions/t/snapshots", json=moved(snapshot_body))
     before = client.get("/v1/sessions/t").json()
@@ -194,7 +195,7 @@ def test_a_snapshot_the_tracker_refuses_drops_its_queued_prediction(client, snap
 
 def test_agent_limit_names_the_field_of_each_route(make_client, predict_body):
     client = make_client(max_agents=3)
-    reason = "9 agents, the limit is 3"
+    reason = "9 agents, the limit is 3 (max_agents)"
     problem = client.post("/v1/predict", json=predict_body).json()
     assert problem["errors"] == [{"field": "agents", "reason": reason}]
     small = dict(predict_body, agents=predict_body["agents"][:3], groups=[])
@@ -209,7 +210,7 @@ def test_limits(make_client, snapshot_body):
     response = client.post("/v1/sessions/s/snapshots", json=snapshot_body)
     assert response.status_code == 422
     assert response.json()["errors"][0] == {"field": "agents",
-                                            "reason": "9 agents, the limit is 3"}
+                                            "reason": "9 agents, the limit is 3 (max_agents)"}
     big = dict(snapshot_body, frame_id="x" * 100, obstacles={"segments": [
         [[i, 0], [i, 1]] for i in range(100)]})
     response = client.post("/v1/sessions/s/snapshots", json=big)
@@ -341,8 +342,8 @@ def test_every_error_a_route_gives_is_documented_as_a_problem(client):
 
 
 def test_every_route_parses_with_orjson_and_a_405_names_every_method(client):
-    from service.routes import operations, prediction, sessions
-    from service.routes.encoding import OrjsonRoute
+    from service.api.encoding import OrjsonRoute
+    from service.api.routes import operations, prediction, sessions
 
     routes = [r for m in (operations, prediction, sessions) for r in m.router.routes]
     assert len(routes) >= 9 and all(isinstance(r, OrjsonRoute) for r in routes)
@@ -359,7 +360,7 @@ def test_route_dependencies_run_on_the_event_loop():
     (0.4 ms of a 20-agent snapshot when the routers first moved). Every one is async."""
     import inspect
 
-    from service.routes import operations, prediction, sessions
+    from service.api.routes import operations, prediction, sessions
 
     def calls(dependant):
         for dependency in dependant.dependencies:
@@ -379,3 +380,20 @@ def test_metrics_and_the_model_card_say_which_engine_path_served(client, snapsho
     assert compiled and float(compiled[0].split()[-1]) >= 1  # one scene: a compiled bucket
     loaded = client.get("/v1/model").json()["loaded"]
     assert loaded["compiled"] == [8, 16, 24, 32] and loaded["calls_by_path"]["compiled"] >= 1
+
+
+def test_every_operation_has_a_stable_id():
+    """Operation ids are names chosen once, not derived from the path and method (a generated
+    client's function names; tests/service/test_generated_client.py calls one)."""
+    schema = yaml.safe_load(Path("openapi.yaml").read_text())
+    ids = {f"{method.upper()} {path}": operation["operationId"]
+           for path, operations in schema["paths"].items()
+           for method, operation in operations.items()}
+    assert ids == {
+        "POST /v1/sessions/{session_id}/snapshots": "post_snapshot",
+        "GET /v1/sessions/{session_id}": "get_session",
+        "DELETE /v1/sessions/{session_id}": "delete_session",
+        "GET /v1/sessions/{session_id}/events": "session_events",
+        "POST /v1/predict": "predict", "POST /v1/batch": "batch",
+        "GET /v1/model": "get_model", "GET /healthz": "healthz", "GET /readyz": "readyz",
+        "GET /metrics": "metrics"}
