@@ -3,10 +3,11 @@ others' predictions without and with the robot's plan (``sfmgnet plot-plan``).""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sfmgnet.contract import NO_GROUP
 from sfmgnet.evaluate.modes import InputsPredictor
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import OBSERVED_STEPS, WindowBatch
@@ -51,8 +52,13 @@ def turned_plan(windows: WindowBatch, scene: int, row: int, turn_deg: float) -> 
 
 def plan_effect(predictor: InputsPredictor, windows: WindowBatch, scene: int, row: int,
                 plan: np.ndarray) -> PlanEffect:
-    """Predict scene ``scene`` of ``windows`` without and with agent ``row`` on ``plan``."""
+    """Predict scene ``scene`` of ``windows`` without and with agent ``row`` on ``plan``. The
+    robot is nobody's group member (the pedestrian it replaces may have walked with a friend,
+    whom the formation force would keep beside the robot)."""
     batch = windows.select(np.array([scene]))
+    group_id = batch.group_id.copy()
+    group_id[0, row] = NO_GROUP
+    batch = replace(batch, group_id=group_id)
     inputs = network_inputs(batch, predictor.goal_config, predictor.goal_source,
                             predictor.ablation, predictor.window_steps)
     unconditioned = predictor.run_inputs(inputs).positions[0]
