@@ -75,17 +75,19 @@ def evaluate_conditional(scenes: Mapping[str, Any], predictors: Sequence[Any],
                          errors: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """scene → predictor → the conditional protocol's numbers
     (``sfmgnet.evaluate.conditional``), for every predictor that reads plans."""
-    from sfmgnet.evaluate.bootstrap import ratio_interval
     from sfmgnet.evaluate.conditional import (
         conditional_errors,
         conditional_pairs,
         conditional_positions,
+        conditional_summary,
+        partner_in_group,
     )
 
     out: dict[str, dict[str, Any]] = {}
     for scene, windows in scenes.items():
         pairs = conditional_pairs(windows)
-        out[scene] = {"targets": len(pairs)}
+        in_group = partner_in_group(windows, pairs)
+        out[scene] = {"targets": len(pairs), "targets_with_group_mate": int(in_group.sum())}
         if not len(pairs):
             continue
         for predictor in predictors:
@@ -94,28 +96,33 @@ def evaluate_conditional(scenes: Mapping[str, Any], predictors: Sequence[Any],
             plain = errors[scene][predictor.name].positions
             e = conditional_errors(windows, pairs, plain,
                                    conditional_positions(predictor, windows, pairs))
-            out[scene][predictor.name] = {
-                "ade_without": float(e.ade_without.mean()), "ade_with": float(e.ade_with.mean()),
-                "fde_without": float(e.fde_without.mean()), "fde_with": float(e.fde_with.mean()),
-                "ade_ratio": ratio_interval(e.entry, e.ade_with, e.ade_without,
-                                            windows.n_scenes).to_dict(),
-                "fde_ratio": ratio_interval(e.entry, e.fde_with, e.fde_without,
-                                            windows.n_scenes).to_dict()}
+            cell = conditional_summary(e, None, windows.n_scenes)
+            cell["by_partner"] = {
+                kind: conditional_summary(e, chosen, windows.n_scenes)
+                for kind, chosen in (("group-mate", in_group), ("stranger", ~in_group))
+                if chosen.any()}
+            out[scene][predictor.name] = cell
     return out
 
 
 def format_conditional(conditional: Mapping[str, Mapping[str, Any]]) -> str:
+    """The conditional table: every predictor's targets, then those whose partner walks in
+    their group and the others (strangers), each with its own interval."""
     lines = ["| scene | targets | predictor | ADE without → with | ratio [95% interval] | "
              "FDE without → with | ratio |", "|---|---|---|---|---|---|---|"]
     for scene, row in conditional.items():
         for name, cell in row.items():
-            if name == "targets":
+            if not isinstance(cell, Mapping):
                 continue
-            lines.append(
-                f"| {scene} | {row['targets']} | {name} | {cell['ade_without']:.3f} → "
-                f"{cell['ade_with']:.3f} | {_interval(cell['ade_ratio'])} | "
-                f"{cell['fde_without']:.3f} → {cell['fde_with']:.3f} | "
-                f"{_interval(cell['fde_ratio'])} |")
+            parts = [(name, cell)] + [(f"{name}, partner a {kind}", part)
+                                      for kind, part in cell.get("by_partner", {}).items()]
+            for label, part in parts:
+                lines.append(
+                    f"| {scene} | {part.get('targets', row['targets'])} | {label} | "
+                    f"{part['ade_without']:.3f} → {part['ade_with']:.3f} | "
+                    f"{_interval(part['ade_ratio'])} | "
+                    f"{part['fde_without']:.3f} → {part['fde_with']:.3f} | "
+                    f"{_interval(part['fde_ratio'])} |")
     return "\n".join(lines)
 
 
@@ -128,9 +135,13 @@ def conditional_over_seeds(runs: Sequence[Mapping[str, Any]]) -> dict[str, dict[
     for run in runs:
         for scene, row in run.get("conditional", {}).items():
             for name, cell in row.items():
-                if name != "targets":
-                    grouped.setdefault(scene, {}).setdefault(name, []).append(
-                        {**cell, "targets": row["targets"]})
+                if not isinstance(cell, Mapping):
+                    continue
+                parts = [(name, cell)] + [(f"{name}, partner a {kind}", part)
+                                          for kind, part in cell.get("by_partner", {}).items()]
+                for label, part in parts:
+                    grouped.setdefault(scene, {}).setdefault(label, []).append(
+                        {**part, "targets": part.get("targets", row["targets"])})
     table: dict[str, dict[str, Any]] = {}
     for scene, by_name in grouped.items():
         table[scene] = {}

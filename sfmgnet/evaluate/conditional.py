@@ -15,10 +15,12 @@ network with every force off (``sfmgnet-kinematic``), which makes that column a 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 
+from sfmgnet.contract import NO_GROUP
+from sfmgnet.evaluate.bootstrap import ratio_interval
 from sfmgnet.evaluate.modes import InputsPredictor
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
@@ -99,6 +101,13 @@ def conditional_positions(predictor: InputsPredictor, windows: WindowBatch,
     return out
 
 
+def partner_in_group(windows: WindowBatch, pairs: ConditionalPairs) -> np.ndarray:
+    """(N,) bool: the partner walks in the target's group (the formation force couples the
+    two, so a group-mate's future tells more than a stranger's)."""
+    group = windows.group_id[pairs.entry, pairs.target]
+    return (group != NO_GROUP) & (group == windows.group_id[pairs.entry, pairs.partner])
+
+
 @dataclass(frozen=True)
 class ConditionalErrors:
     """Per conditioned target [m]: ADE and FDE without and with the partner's future, and the
@@ -120,3 +129,21 @@ def conditional_errors(windows: WindowBatch, pairs: ConditionalPairs, plain: np.
     with_plan = np.linalg.norm(conditioned - truth, axis=-1)
     return ConditionalErrors(pairs.entry, without.mean(axis=1), with_plan.mean(axis=1),
                              without[:, -1], with_plan[:, -1])
+
+
+def conditional_summary(e: ConditionalErrors, chosen: np.ndarray | None, n_scenes: int
+                        ) -> dict[str, Any]:
+    """Mean ADE/FDE [m] without and with the partner's future over the targets ``chosen``
+    ((N,) bool; None: all), and the with/without ratios with their 95 % block-bootstrap
+    intervals over the ``n_scenes`` entries."""
+    picked = np.ones(len(e.entry), bool) if chosen is None else chosen
+    entry = e.entry[picked]
+    return {"targets": int(picked.sum()),
+            "ade_without": float(e.ade_without[picked].mean()),
+            "ade_with": float(e.ade_with[picked].mean()),
+            "fde_without": float(e.fde_without[picked].mean()),
+            "fde_with": float(e.fde_with[picked].mean()),
+            "ade_ratio": ratio_interval(entry, e.ade_with[picked], e.ade_without[picked],
+                                        n_scenes).to_dict(),
+            "fde_ratio": ratio_interval(entry, e.fde_with[picked], e.fde_without[picked],
+                                        n_scenes).to_dict()}

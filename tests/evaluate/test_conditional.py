@@ -15,6 +15,8 @@ from sfmgnet.evaluate.conditional import (
     conditional_errors,
     conditional_pairs,
     conditional_positions,
+    conditional_summary,
+    partner_in_group,
 )
 from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.registry import network_predictors
@@ -42,6 +44,28 @@ def test_each_conditioned_target_gets_its_nearest_partner_within_a_metre(eth):
         gaps[~known[s]] = np.inf
         gaps[a] = np.inf
         assert b == gaps.argmin() and known[s, b] and b != a
+
+
+def test_a_partner_is_a_group_mate_exactly_when_both_rows_carry_one_group(eth):
+    pairs = conditional_pairs(eth)
+    in_group = partner_in_group(eth, pairs)
+    assert 0 < in_group.sum() < len(pairs)  # this stretch has both kinds
+    for s, a, b, mate in zip(pairs.entry, pairs.target, pairs.partner, in_group, strict=True):
+        g = eth.group_id[s, a]
+        assert mate == (g >= 0 and g == eth.group_id[s, b])
+
+
+def test_the_summary_of_a_subset_is_its_own_mean(eth):
+    pairs = conditional_pairs(eth)
+    plain = np.repeat(eth.future[:, :, -1:], 12, axis=2)  # standing at the endpoint
+    conditioned = eth.future[pairs.entry, pairs.target] + 0.1  # 0.1 m off everywhere
+    e = conditional_errors(eth, pairs, plain, conditioned)
+    chosen = partner_in_group(eth, pairs)
+    part = conditional_summary(e, chosen, eth.n_scenes)
+    assert part["targets"] == chosen.sum()
+    np.testing.assert_allclose(part["ade_with"], np.hypot(0.1, 0.1))
+    assert part["ade_without"] == pytest.approx(e.ade_without[chosen].mean())
+    assert conditional_summary(e, None, eth.n_scenes)["targets"] == len(pairs)
 
 
 def test_a_copy_gives_only_the_partner_its_true_future(eth):
