@@ -85,11 +85,11 @@ def test_a_plan_through_the_walkers_path_makes_the_walker_give_way(net):
                                 torch.as_tensor(walker_velocity - np.asarray(robot_velocity)),
                                 4.8)
     pedestrian = forces[0, :, 2]
-    acting = np.linalg.norm(pedestrian, axis=1) > 1e-3
-    assert acting.sum() >= 2 and np.linalg.norm(pedestrian, axis=1).max() > 0.05
-    cosine = (pedestrian * approach.direction.numpy()).sum(1) / np.linalg.norm(pedestrian,
-                                                                              axis=1)
-    assert (cosine[acting] > 0.9).all(), cosine[acting]
+    size = np.linalg.norm(pedestrian, axis=1)
+    acting = size > 1e-3
+    assert acting.sum() >= 2 and size.max() > 0.05
+    cosine = (pedestrian[acting] * approach.direction.numpy()[acting]).sum(1) / size[acting]
+    assert (cosine > 0.9).all(), cosine
     gap = np.linalg.norm(positions[0] - crossing, axis=1).min()
     assert gap > np.linalg.norm(alone[0] - crossing, axis=1).min()
 
