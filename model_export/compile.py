@@ -9,6 +9,10 @@ there is no second copy of any formula. Settings (issue 17's feasibility run, re
   crashed at the first call, and the parity is the graph's);
 - the system linker (``--iree-llvmcpu-link-embedded=false``: the embedded one lacks ``cos``,
   ``sin`` and ``tanh``);
+- no compile-time evaluation of constant subgraphs (``--iree-opt-const-eval=false``): IREE
+  runs them in a JIT of its own that links the embedded way, without ``tanh``, and the model
+  of issue 24 has ``tanh`` of learned constants (the first export of it failed there); they
+  are evaluated at run time instead, a handful of scalars per call;
 - a portable target, generic x86-64 (``--iree-llvmcpu-target-cpu=generic``): the artifacts
   load on any x86-64 CPU; elsewhere (an ARM robot) the engine falls back to ONNX Runtime.
 
@@ -41,7 +45,8 @@ BUCKET_CIRCLES = 8
 #: What the artifacts are compiled for, as the card records it.
 TARGET = {"backend": "llvm-cpu", "arch": "x86_64", "cpu": "generic"}
 COMPILE_FLAGS = ("--iree-hal-target-backends=llvm-cpu", "--iree-llvmcpu-target-cpu=generic",
-                 "--iree-input-demote-f64-to-f32=false", "--iree-llvmcpu-link-embedded=false")
+                 "--iree-input-demote-f64-to-f32=false", "--iree-llvmcpu-link-embedded=false",
+                 "--iree-opt-const-eval=false")
 
 
 def _tool(name: str) -> str:
