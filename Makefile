@@ -77,7 +77,7 @@ bench-load: $(STAMP)
 	$(BIN)/python benchmarks/bench_load.py --rate 200 --sessions 100 --seconds 60 $(ARGS)
 
 # The shipped real-data model: trained on all three real scenes from the synthetic-trained
-# modules (about 8 min on 2 cores), then `make export`.
+# modules (about 30 min on 2 cores), then `make export`.
 REAL_SCENES ?= eth,zara01,univ
 comma := ,
 train-real: $(STAMP)
