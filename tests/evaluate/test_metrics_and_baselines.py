@@ -78,7 +78,14 @@ def test_evaluate_cli_json_contract(data_root, tmp_path, capsys):
     for scene in ("eth", "zara01"):
         for name in ("cv", "cv3"):
             entry = results["scenes"][scene][name]
-            assert set(entry) == {"ade", "fde", "windows", "collision_rate", "col1", "col2"}
+            assert set(entry) == {"ade", "fde", "windows", "collision_rate", "col1", "col2",
+                                  "by_speed"}
+            bands = entry["by_speed"]
+            assert list(bands) == ["standing", "slow", "walking", "fast"]
+            assert sum(band["windows"] for band in bands.values()) == entry["windows"]
+            weighted = sum(band["ade"] * band["windows"] for band in bands.values()
+                           if band["windows"])
+            assert weighted / entry["windows"] == pytest.approx(entry["ade"])
     cv = results["average"]["cv"]
     assert cv["ade"] == pytest.approx((results["scenes"]["eth"]["cv"]["ade"]
                                        + results["scenes"]["zara01"]["cv"]["ade"]) / 2)
