@@ -105,24 +105,32 @@ def evaluate_conditional(scenes: Mapping[str, Any], predictors: Sequence[Any],
     return out
 
 
+def _labelled_parts(row: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
+    """One scene's conditional cells as (label, cell with its ``targets``): each predictor's,
+    then its group-mate and stranger parts."""
+    parts: list[tuple[str, Mapping[str, Any]]] = []
+    for name, cell in row.items():
+        if not isinstance(cell, Mapping):
+            continue
+        parts.append((name, {**cell, "targets": cell.get("targets", row["targets"])}))
+        parts.extend((f"{name}, partner a {kind}", part)
+                     for kind, part in cell.get("by_partner", {}).items())
+    return parts
+
+
 def format_conditional(conditional: Mapping[str, Mapping[str, Any]]) -> str:
     """The conditional table: every predictor's targets, then those whose partner walks in
     their group and the others (strangers), each with its own interval."""
     lines = ["| scene | targets | predictor | ADE without → with | ratio [95% interval] | "
              "FDE without → with | ratio |", "|---|---|---|---|---|---|---|"]
     for scene, row in conditional.items():
-        for name, cell in row.items():
-            if not isinstance(cell, Mapping):
-                continue
-            parts = [(name, cell)] + [(f"{name}, partner a {kind}", part)
-                                      for kind, part in cell.get("by_partner", {}).items()]
-            for label, part in parts:
-                lines.append(
-                    f"| {scene} | {part.get('targets', row['targets'])} | {label} | "
-                    f"{part['ade_without']:.3f} → {part['ade_with']:.3f} | "
-                    f"{_interval(part['ade_ratio'])} | "
-                    f"{part['fde_without']:.3f} → {part['fde_with']:.3f} | "
-                    f"{_interval(part['fde_ratio'])} |")
+        for label, part in _labelled_parts(row):
+            lines.append(
+                f"| {scene} | {part['targets']} | {label} | "
+                f"{part['ade_without']:.3f} → {part['ade_with']:.3f} | "
+                f"{_interval(part['ade_ratio'])} | "
+                f"{part['fde_without']:.3f} → {part['fde_with']:.3f} | "
+                f"{_interval(part['fde_ratio'])} |")
     return "\n".join(lines)
 
 
@@ -134,14 +142,8 @@ def conditional_over_seeds(runs: Sequence[Mapping[str, Any]]) -> dict[str, dict[
     grouped: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
     for run in runs:
         for scene, row in run.get("conditional", {}).items():
-            for name, cell in row.items():
-                if not isinstance(cell, Mapping):
-                    continue
-                parts = [(name, cell)] + [(f"{name}, partner a {kind}", part)
-                                          for kind, part in cell.get("by_partner", {}).items()]
-                for label, part in parts:
-                    grouped.setdefault(scene, {}).setdefault(label, []).append(
-                        {**part, "targets": part.get("targets", row["targets"])})
+            for label, part in _labelled_parts(row):
+                grouped.setdefault(scene, {}).setdefault(label, []).append(part)
     table: dict[str, dict[str, Any]] = {}
     for scene, by_name in grouped.items():
         table[scene] = {}

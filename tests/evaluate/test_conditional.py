@@ -87,3 +87,27 @@ def test_a_model_with_every_force_off_cannot_use_a_plan(eth):
     errors = conditional_errors(eth, pairs, plain, conditional_positions(predictor, eth, pairs))
     np.testing.assert_allclose(errors.ade_with, errors.ade_without, atol=1e-12)
     np.testing.assert_allclose(errors.fde_with, errors.fde_without, atol=1e-12)
+
+
+def _cell(ratio: float, targets: int) -> dict:
+    interval = {"ratio": ratio, "low": ratio - 0.05, "high": ratio + 0.05}
+    return {"targets": targets, "ade_without": 1.0, "ade_with": ratio, "fde_without": 2.0,
+            "fde_with": 2 * ratio, "ade_ratio": interval, "fde_ratio": interval}
+
+
+def test_the_table_over_seeds_keeps_the_partner_split_and_its_spread():
+    from sfmgnet.cli.conditional import conditional_over_seeds, format_conditional
+
+    runs = [{"conditional": {"eth": {"targets": 10, "targets_with_group_mate": 6, "sfmgnet": {
+        **_cell(ratio, 10), "by_partner": {"group-mate": _cell(ratio - 0.1, 6),
+                                           "stranger": _cell(1.0, 4)}}}}}
+        for ratio in (0.8, 0.9)]
+    table = conditional_over_seeds(runs)["eth"]
+    assert set(table) == {"sfmgnet", "sfmgnet, partner a group-mate",
+                          "sfmgnet, partner a stranger"}
+    assert table["sfmgnet"]["ade_ratio"] == pytest.approx(0.85)
+    assert table["sfmgnet"]["ade_ratio_sd"] == pytest.approx(np.std([0.8, 0.9], ddof=1))
+    assert table["sfmgnet, partner a group-mate"]["targets"] == 6
+    assert table["sfmgnet, partner a stranger"]["ade_ratio_sd"] == 0.0
+    printed = format_conditional(runs[0]["conditional"])
+    assert "| eth | 4 | sfmgnet, partner a stranger | 1.000 → 1.000 |" in printed
