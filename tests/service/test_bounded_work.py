@@ -129,8 +129,13 @@ def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
     def gone_away(call) -> float:
         """Scenes dropped when ``call`` gives up on a request queued behind two others."""
         before = metric("sfmgnet_engine_dropped_scenes_total")
-        others = [in_background(busy.url, [("/v1/predict", engine_heavy(k))]) for k in (2, 3)]
-        time.sleep(0.5)  # their engine calls are queued: the bulk lane is busy
+        # Four engine-heavy requests ahead (seconds of bulk-lane work), given a second to be
+        # prepared: the request given up on then has its engine calls queued behind theirs
+        # when its client leaves, however busy the machine (with two ahead and half a second,
+        # a loaded CI machine still had it in preparation, with no engine work to drop).
+        others = [in_background(busy.url, [("/v1/predict", engine_heavy(k))])
+                  for k in (2, 3, 6, 7)]
+        time.sleep(1.0)
         call()
         deadline = time.monotonic() + 60
         while (metric("sfmgnet_engine_dropped_scenes_total") == before
