@@ -86,10 +86,13 @@ train-real: $(STAMP)
 
 # Leave one scene out: each scene scored by models trained on the others, three seeds each
 # (mean ± sd in the tables; about 2 h on 2 cores). The fold models: runs/loso/<scene>/seed<k>/.
+# `make loso LOSO_FLAGS=--resume` scores the fold models already there that were trained
+# exactly as asked instead of training them again (after adding seeds, or a run cut short).
 LOSO_SEEDS ?= 0,1,2
+LOSO_FLAGS ?=
 loso: $(STAMP)
 	$(BIN)/sfmgnet train --real-scenes $(REAL_SCENES) --loso --init models/sfmgnet-synthetic.pt \
-		--seeds $(LOSO_SEEDS) --jobs 2 --out runs/loso --json runs/loso.json
+		--seeds $(LOSO_SEEDS) --jobs 2 --out runs/loso --json runs/loso.json $(LOSO_FLAGS)
 
 # Several futures, leave one scene out (after `make loso`): each fold's model calibrated on its
 # own training scenes, then scored with 5 modes on the scene it never saw (about 15 min).

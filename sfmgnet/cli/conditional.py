@@ -72,9 +72,11 @@ def _interval(cell: Mapping[str, float]) -> str:
 
 
 def evaluate_conditional(scenes: Mapping[str, Any], predictors: Sequence[Any],
-                         errors: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+                         errors: Mapping[str, Any], stride: int = 1
+                         ) -> dict[str, dict[str, Any]]:
     """scene → predictor → the conditional protocol's numbers
-    (``sfmgnet.evaluate.conditional``), for every predictor that reads plans."""
+    (``sfmgnet.evaluate.conditional``), for every predictor that reads plans; with
+    ``stride`` > 1 over the targets of every ``stride``-th start frame."""
     from sfmgnet.evaluate.conditional import (
         conditional_errors,
         conditional_pairs,
@@ -85,9 +87,10 @@ def evaluate_conditional(scenes: Mapping[str, Any], predictors: Sequence[Any],
 
     out: dict[str, dict[str, Any]] = {}
     for scene, windows in scenes.items():
-        pairs = conditional_pairs(windows)
+        pairs = conditional_pairs(windows, stride=stride)
         in_group = partner_in_group(windows, pairs)
-        out[scene] = {"targets": len(pairs), "targets_with_group_mate": int(in_group.sum())}
+        out[scene] = {"targets": len(pairs), "targets_with_group_mate": int(in_group.sum()),
+                      "start_frame_stride": stride}
         if not len(pairs):
             continue
         for predictor in predictors:

@@ -14,6 +14,7 @@ from sfmgnet.cli.common import (
     data_root_of,
     name_list,
     positive_float,
+    positive_int,
 )
 from sfmgnet.cli.conditional import (
     evaluate_conditional,
@@ -133,10 +134,13 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     if args.condition == "nearest":
         if teacher_forced:
             raise CommandError("--condition: not under the teacher-forced protocol")
-        results["conditional"] = evaluate_conditional(scenes, predictors, errors)
+        results["conditional"] = evaluate_conditional(scenes, predictors, errors,
+                                                      args.condition_stride)
         print()
         print("CONDITIONAL: each target that comes within 1 m of another annotated person in "
-              "the true future, scored without and with that person's true future as a plan")
+              "the true future, scored without and with that person's true future as a plan"
+              + (f" (the targets of every {args.condition_stride}th start frame)"
+                 if args.condition_stride > 1 else ""))
         print(format_conditional(results["conditional"]))
     if any(results["seen_in_training"].values()):
         print("* seen in training: " + "; ".join(
@@ -289,6 +293,10 @@ def register(commands: Any) -> None:
                                "comes within 1 m of another annotated person in the true "
                                "future, scored without and with that person's true future "
                                "as a plan (predictors that read plans)")
+    evaluate.add_argument("--condition-stride", type=positive_int, default=1,
+                          help="--condition nearest: only the targets of every K-th start "
+                               "frame (consecutive ones share most of their steps), for a "
+                               "dense scene's cost; printed with the table and in the JSON")
     evaluate.add_argument("--format", choices=("opentraj", "trajnet"), default="opentraj",
                           help="opentraj: --scenes of an OpenTraj-layout root; trajnet: every "
                                "Trajnet++ .ndjson file under --data-root, each a scene (its "

@@ -87,7 +87,11 @@ def register(commands: Any) -> None:
                        help="folder for sfmgnet.pt and its card")
     train.add_argument("--checkpoint", type=Path, default=Path("runs/train.ckpt"),
                        help="checkpoint written after every epoch")
-    train.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    train.add_argument("--resume", action="store_true",
+                       help="continue from --checkpoint; with --loso, score the fold models "
+                            "already in --out that were trained exactly as asked (same "
+                            "windows, start weights, settings and seed) instead of training "
+                            "them again: a run cut short, or seeds added")
     train.add_argument("--batch-size", type=positive_int, default=16)
     train.add_argument("--max-epochs", type=positive_int, default=6,
                        help="upper bound per stage (early stopping on dev)")

@@ -126,7 +126,8 @@ def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
     try:
         if args.loso:
             results = leave_one_scene_out(scenes, init, config, seeds,
-                                          _loso_baselines(args), out, progress, args.jobs)
+                                          _loso_baselines(args), out, progress, args.jobs,
+                                          args.resume)
         else:
             result, source, losses = train_real_model(scenes, init, config, progress)
             card = write_real_model(result, source, losses, scenes, init, config, args.out)

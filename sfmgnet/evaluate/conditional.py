@@ -52,10 +52,14 @@ class ConditionalPairs:
         return len(self.entry)
 
 
-def conditional_pairs(windows: WindowBatch, radius_m: float = CONDITION_RADIUS_M
-                      ) -> ConditionalPairs:
+def conditional_pairs(windows: WindowBatch, radius_m: float = CONDITION_RADIUS_M,
+                      stride: int = 1) -> ConditionalPairs:
     """Every target with a partner within ``radius_m`` in the true future (see the module
-    docstring); the nearest one, the lower row on a tie."""
+    docstring); the nearest one, the lower row on a tie. With ``stride`` > 1, only the
+    targets of every ``stride``-th scene entry (start frame: consecutive ones share most of
+    their steps), for a dense scene's cost; the bootstrap's blocks stay start frames."""
+    if stride < 1:
+        raise ValueError(f"stride: at least 1, got {stride}")
     known = windows.future_mask.all(axis=-1) & windows.agent_mask  # (S, A) full futures
     n_agents = known.shape[1]
     not_self = ~np.eye(n_agents, dtype=bool)[None]
@@ -67,7 +71,9 @@ def conditional_pairs(windows: WindowBatch, radius_m: float = CONDITION_RADIUS_M
     candidate = windows.target_mask[:, :, None] & known[:, None] & not_self
     closest = np.where(candidate, closest, np.inf)
     partner = closest.argmin(axis=-1)
-    entry, target = np.nonzero(closest.min(axis=-1) < radius_m)
+    near = closest.min(axis=-1) < radius_m
+    near[np.arange(len(near)) % stride != 0] = False
+    entry, target = np.nonzero(near)
     return ConditionalPairs(entry, target, partner[entry, target])
 
 

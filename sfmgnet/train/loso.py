@@ -4,6 +4,8 @@ the tables give each number as the mean and standard deviation over the seeds.""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -22,7 +24,8 @@ from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
 from sfmgnet.evaluate.registry import ALL_SUFFIXES
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
-from sfmgnet.train.calibrate import train_real_model, write_real_model
+from sfmgnet.nn.weights import CARD_NAME, WEIGHTS_NAME, load_network
+from sfmgnet.train.calibrate import train_real_model, windows_sha256, write_real_model
 from sfmgnet.train.real import RealTrainConfig
 
 logger = logging.getLogger(__name__)
@@ -58,26 +61,60 @@ def mean_over_seeds(rows: Sequence[Any]) -> Any:
     return first
 
 
+def reusable_fold_card(folder: Path, training: Mapping[str, WindowBatch], init: Path | None,
+                       config: RealTrainConfig) -> dict[str, Any] | None:
+    """The card of the fold model in ``folder`` when it was trained exactly as asked (the same
+    training windows, start weights and settings, seed included), else None: only such a
+    model may stand in for a training that would give it again."""
+    card_path, weights = folder / CARD_NAME, folder / WEIGHTS_NAME
+    if not (card_path.is_file() and weights.is_file()):
+        return None
+    try:
+        card = json.loads(card_path.read_text())
+    except (OSError, ValueError):
+        return None
+    wanted_init = None if init is None else hashlib.sha256(init.read_bytes()).hexdigest()
+    started_from = card.get("initialised_from") or {}
+    same = (card.get("train_config") == config.to_dict()
+            and card.get("training_data", {}).get("content_sha256") == windows_sha256(training)
+            and started_from.get("sha256") == wanted_init
+            and card.get("weights_sha256") == hashlib.sha256(weights.read_bytes()).hexdigest())
+    return card if same else None
+
+
 def train_and_score(held_out: str, seed: int, scenes: Mapping[str, WindowBatch],
                     init: Path | None, config: RealTrainConfig, out: Path | None,
-                    progress: Callable[[dict[str, Any]], None] | None = None
-                    ) -> tuple[dict[str, Any], dict[str, Any]]:
+                    progress: Callable[[dict[str, Any]], None] | None = None,
+                    resume: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train the fold model of ``held_out`` with ``seed`` on the other scenes and score it
     on ``held_out``: (its predictors' rows of the evaluation, the fold's record). Runs on one
-    torch thread, whichever process it is in, so its numbers do not depend on ``jobs``."""
+    torch thread, whichever process it is in, so its numbers do not depend on ``jobs``.
+    With ``resume``, a model already in its folder that was trained exactly so (see
+    :func:`reusable_fold_card`) is scored instead of trained again."""
     torch.set_num_threads(1)
     started = time.perf_counter()
     training = {name: w for name, w in scenes.items() if name != held_out}
     seeded = replace(config, seed=seed)
-    result, source, losses = train_real_model(training, init, seeded, progress)
-    if out is not None:
-        write_real_model(result, source, losses, training, init, seeded,
-                         seed_folder(out, held_out, seed))
-    scored = evaluate({held_out: scenes[held_out]}, fold_predictors(result.net, source))
+    card = None
+    if resume and out is not None:
+        card = reusable_fold_card(seed_folder(out, held_out, seed), training, init, seeded)
+    if card is not None:
+        net = load_network(seed_folder(out, held_out, seed) / WEIGHTS_NAME)
+        source, losses, best_step = (card["goal_source"], card["validation_loss_of_choices"],
+                                     card["best_step"])
+        logger.info("fold %s, seed %d: reusing the model trained before", held_out, seed)
+    else:
+        result, source, losses = train_real_model(training, init, seeded, progress)
+        net, best_step = result.net, result.best_step
+        if out is not None:
+            write_real_model(result, source, losses, training, init, seeded,
+                             seed_folder(out, held_out, seed))
+    scored = evaluate({held_out: scenes[held_out]}, fold_predictors(net, source))
     record = {"training_scenes": list(training), "goal_source": source,
-              "validation_loss_of_choices": losses, "best_step": result.best_step,
-              "constants": result.net.constants(),
-              "seconds": round(time.perf_counter() - started, 1)}
+              "validation_loss_of_choices": losses, "best_step": best_step,
+              "constants": net.constants(), "reused": card is not None,
+              "seconds": round(time.perf_counter() - started, 1) if card is None
+              else card["seconds"]}
     logger.info("fold %s, seed %d: %s", held_out, seed, scored["scenes"][held_out]["sfmgnet"])
     return scored["scenes"][held_out], record
 
@@ -86,7 +123,7 @@ def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,
                         config: RealTrainConfig, seeds: Sequence[int] = (0,),
                         baselines: Sequence[Predictor] = (), out: Path | None = None,
                         progress: Callable[[dict[str, Any]], None] | None = None,
-                        jobs: int = 1) -> dict[str, Any]:
+                        jobs: int = 1, resume: bool = False) -> dict[str, Any]:
     """For each scene, models trained on the others (one per seed; settings and goal source
     chosen on their validation parts) evaluated on it; ``baselines`` (e.g. cv, cv3, the
     synthetic model) beside them on the same windows.
@@ -111,10 +148,10 @@ def leave_one_scene_out(scenes: Mapping[str, WindowBatch], init: Path | None,
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futures = [pool.submit(train_and_score, held_out, seed, dict(scenes), init, config,
-                                   out) for held_out, seed in tasks]
+                                   out, None, resume) for held_out, seed in tasks]
             done = [future.result() for future in futures]
     else:
-        done = [train_and_score(held_out, seed, scenes, init, config, out, progress)
+        done = [train_and_score(held_out, seed, scenes, init, config, out, progress, resume)
                 for held_out, seed in tasks]
     trained = dict(zip(tasks, done, strict=True))
     merged: dict[str, Any] = {}

@@ -46,6 +46,18 @@ def test_each_conditioned_target_gets_its_nearest_partner_within_a_metre(eth):
         assert b == gaps.argmin() and known[s, b] and b != a
 
 
+def test_a_stride_keeps_exactly_the_pairs_of_every_kth_start_frame(eth):
+    every = conditional_pairs(eth)
+    strided = conditional_pairs(eth, stride=4)
+    kept = every.entry % 4 == 0
+    assert 0 < len(strided) < len(every)
+    np.testing.assert_array_equal(strided.entry, every.entry[kept])
+    np.testing.assert_array_equal(strided.target, every.target[kept])
+    np.testing.assert_array_equal(strided.partner, every.partner[kept])
+    with pytest.raises(ValueError, match="stride"):
+        conditional_pairs(eth, stride=0)
+
+
 def test_a_partner_is_a_group_mate_exactly_when_both_rows_carry_one_group(eth):
     pairs = conditional_pairs(eth)
     in_group = partner_in_group(eth, pairs)
