@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -40,6 +40,13 @@ def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[flo
     seen, so the shift does not change them beyond rounding the times to 1 µs, and a scene's
     stale tracks are dropped only at that scene's own observation times, as its own tracker
     would.
+
+    Scenes whose tracks no tracker of theirs would forget on the way (the common case) go
+    further: their tracks advance observation by observation instead of time by time (the
+    k-th observation of every track in one update, each at its own time), so a scene whose
+    walkers were each seen at their own jittered times costs one update per history point,
+    not one per distinct time (512 such tracks of 36 points: 36 updates instead of 18,000).
+    Tracks do not interact in the filter, so each gets what it would get time by time.
 
     Args:
         scenes: per scene, its tracks (each with at least one observation) and destinations.
@@ -79,6 +86,85 @@ def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[f
         ValueError: the tracker refused an observation.
     """
     keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
+    aligned = {s: _aligned_times(scenes[s][0]) for s in members}
+    by_observation = [s for s in members
+                      if _nothing_forgotten(scenes[s][0], aligned[s], config.forget_after_s)]
+    found = dict(zip(by_observation,
+                     _estimates_by_observation(scenes, by_observation, keys, aligned,
+                                               destinations, config), strict=True))
+    rest = [s for s in members if s not in found]
+    if rest:
+        found.update(zip(rest, _estimates_by_time(scenes, rest, keys, destinations, config),
+                         strict=True))
+    return [found[s] for s in members]
+
+
+def _aligned_times(tracks: Sequence[Track]) -> list[np.ndarray]:
+    """Each track's times shifted so that its scene ends at 0, rounded as the shared tracker
+    sees them [s]."""
+    end = max(float(t.times_s[-1]) for t in tracks)
+    return [np.round(t.times_s - end, _ALIGNED_TIME_DECIMALS) for t in tracks]
+
+
+def _nothing_forgotten(tracks: Sequence[Track], times: Sequence[np.ndarray],
+                       forget_after_s: float) -> bool:
+    """Whether a tracker of this scene alone, fed time by time and forgetting at the scene's
+    own observation times, keeps every track to the end; also False where a track's positions
+    are not finite or two of its times round to one (the time-by-time path then refuses them
+    with its own error). A track is forgotten when, at the last observation time of the scene
+    before the track's next sighting (or the scene's last time), it has been unseen for more
+    than ``forget_after_s`` (the tracker's own comparison, on the same numbers)."""
+    own = np.concatenate(times)
+    if not (np.isfinite(own).all()
+            and all(np.isfinite(t.positions).all() for t in tracks)):
+        return False
+    last_of_track = np.cumsum([len(t) for t in times]) - 1
+    # Each observation's track's next sighting (∞ after its last one).
+    following = np.empty_like(own)
+    following[:-1] = own[1:]
+    following[last_of_track] = np.inf
+    if not (following > own).all():
+        return False
+    scene_times = np.unique(own)
+    latest_before = scene_times[np.searchsorted(scene_times, following, side="left") - 1]
+    return not (latest_before - own > forget_after_s).any()
+
+
+def _estimates_by_observation(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
+                              members: Sequence[int], keys: Mapping[int, list[str]],
+                              aligned: Mapping[int, list[np.ndarray]],
+                              destinations: Sequence[Sequence[float]], config: GoalConfig
+                              ) -> list[GoalEstimate]:
+    """The estimates of ``members`` (no track of theirs forgotten) through one tracker fed
+    observation by observation: update k holds the k-th observation of every track that has
+    one, each at its own aligned time."""
+    if not members:
+        return []
+    tracks = [t for s in members for t in scenes[s][0]]
+    track_keys = [k for s in members for k in keys[s]]
+    times = [own for s in members for own in aligned[s]]
+    counts = np.array([len(t.times_s) for t in tracks])
+    tracker = GoalTracker(dataclasses.replace(config, forget_after_s=math.inf),
+                          list(destinations) or None)
+    for k in range(int(counts.max())):
+        alive = np.flatnonzero(counts > k).tolist()
+        tracker.update_each_at([track_keys[i] for i in alive],
+                               np.array([tracks[i].positions[k] for i in alive]),
+                               np.array([times[i][k] for i in alive]))
+    everything = tracker.estimate(track_keys)
+    estimates, start = [], 0
+    for s in members:
+        estimates.append(everything.take(slice(start, start + len(keys[s]))))
+        start += len(keys[s])
+    return estimates
+
+
+def _estimates_by_time(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
+                       members: Sequence[int], keys: Mapping[int, list[str]],
+                       destinations: Sequence[Sequence[float]], config: GoalConfig
+                       ) -> list[GoalEstimate | None]:
+    """The estimates of ``members`` through one tracker fed time by time, forgetting as each
+    scene's own tracker would (None for a scene that lost a track)."""
     # Every observation of the group as flat arrays, ordered by aligned time: the loop below
     # then runs once per distinct time, not once per observation.
     tracks = [t for s in members for t in scenes[s][0]]

@@ -173,7 +173,43 @@ class GoalTracker:
         if forget:
             self.forget(timestamp)
 
-    def _add_tracks(self, keys: list[str], z: np.ndarray, timestamp: float) -> None:
+    def update_each_at(self, ids: Sequence[object],
+                       positions: np.ndarray | Sequence[Sequence[float]],
+                       times_s: np.ndarray | Sequence[float]) -> None:
+        """Feed one observation of each of ``ids``, each at its own time ``times_s`` [s]:
+        every track advances by its own time since last seen, exactly as :meth:`update` would
+        advance it at that time (tracks do not interact), but in one call for all of them.
+        Nothing is forgotten (the caller knows no track would have been: see
+        service/core/stateless_goals.py) and no timestamp order across tracks is kept, so
+        :meth:`update` may not follow on the same tracker.
+
+        Raises:
+            ValueError: on duplicate ids, a shape mismatch, non-finite values, or a time not
+                after its track's previous one. Nothing is changed then.
+        """
+        keys = list(map(str, ids))
+        z = np.asarray(positions, dtype=np.float64).reshape(-1, 2) if len(keys) else np.zeros(
+            (0, 2))
+        times = np.asarray(times_s, dtype=np.float64).reshape(-1)
+        if z.shape != (len(keys), 2) or times.shape != (len(keys),):
+            raise ValueError(f"positions must have shape ({len(keys)}, 2) and times "
+                             f"({len(keys)},), got {z.shape} and {times.shape}")
+        if len(set(keys)) != len(keys):
+            raise ValueError("ids must be unique within one update")
+        if not (np.isfinite(z).all() and np.isfinite(times).all()):
+            raise ValueError("positions and timestamps must be finite")
+        found = np.array(list(map(self._row.get, keys, itertools.repeat(-1))), dtype=np.int64)
+        known = found >= 0
+        if not (times[known] > self.last_time[found[known]]).all():
+            raise ValueError("a time is not after its track's previous one")
+        self._advance(found[known], z[known], np.zeros_like(z[known]), times[known])
+        self._add_tracks(list(itertools.compress(keys, ~known)), z[~known], times[~known])
+        latest = float(times.max()) if len(times) else None
+        if latest is not None and (self.last_timestamp is None or latest > self.last_timestamp):
+            self.last_timestamp = latest
+
+    def _add_tracks(self, keys: list[str], z: np.ndarray,
+                    timestamp: float | np.ndarray) -> None:
         if not keys:
             return
         n, n_modes = len(keys), self.n_modes
@@ -186,7 +222,8 @@ class GoalTracker:
         self.mu = np.concatenate([self.mu, np.full((n, n_modes), 1.0 / n_modes)])
         self.hypotheses = np.concatenate(
             [self.hypotheses, np.repeat(z[:, None, :], n_modes, axis=1)])
-        self.last_time = np.concatenate([self.last_time, np.full(n, float(timestamp))])
+        self.last_time = np.concatenate(
+            [self.last_time, np.broadcast_to(np.asarray(timestamp, dtype=np.float64), (n,))])
         self.last_position = np.concatenate([self.last_position, z])
         self.n_updates = np.concatenate([self.n_updates, np.ones(n, np.int64)])
 
@@ -194,7 +231,10 @@ class GoalTracker:
         cfg = self.config
         return np.diag([cfg.position_std_m**2] * 2 + [cfg.initial_speed_std_mps**2] * 2)
 
-    def _advance(self, rows: np.ndarray, z: np.ndarray, f: np.ndarray, timestamp: float) -> None:
+    def _advance(self, rows: np.ndarray, z: np.ndarray, f: np.ndarray,
+                 timestamp: float | np.ndarray) -> None:
+        """Advance ``rows`` to their observations ``z`` at ``timestamp`` (one for all, or (n,)
+        one each) [s]."""
         if len(rows) == 0:
             return
         dt = timestamp - self.last_time[rows]

@@ -89,3 +89,66 @@ def test_the_schema_names_the_modules_the_contract_names():
     from sfmgnet.contract import MODULE_NAMES
 
     assert get_args(ModuleName) == MODULE_NAMES
+
+
+def test_observation_by_observation_gives_what_time_by_time_gives():
+    """Walkers each seen at their own jittered times (the largest predict's shape): fed one
+    observation of every track per update, each track gets the numbers the time-by-time feed
+    gives it, to rounding (1e-9: the batched products round differently)."""
+    from service.core.stateless_goals import (
+        _aligned_times,
+        _estimates_by_observation,
+        _estimates_by_time,
+        _nothing_forgotten,
+    )
+
+    rng = np.random.default_rng(7)
+    config = GoalConfig()
+    scenes = []
+    for s in range(3):
+        tracks = []
+        for i in range(40):
+            n = int(rng.integers(1, 37))
+            # Each ends up to 1.5 s before its scene does: none is forgotten.
+            times = 50.0 * s - rng.uniform(0, 1.5) - np.cumsum(rng.uniform(0.05, 0.45, n))[::-1]
+            heading = rng.uniform(-np.pi, np.pi)
+            tracks.append(walker(f"w{i}", times, (rng.uniform(-5, 5), rng.uniform(-5, 5)),
+                                 (np.cos(heading), np.sin(heading)), rng))
+        scenes.append((tracks, []))
+    members = list(range(len(scenes)))
+    keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
+    aligned = {s: _aligned_times(scenes[s][0]) for s in members}
+    assert all(_nothing_forgotten(scenes[s][0], aligned[s], config.forget_after_s)
+               for s in members)
+    kept = members
+    by_observation = _estimates_by_observation(scenes, kept, keys, aligned, [], config)
+    by_time = _estimates_by_time(scenes, kept, keys, [], config)
+    for fast, exact in zip(by_observation, by_time, strict=True):
+        assert exact is not None
+        np.testing.assert_array_equal(fast.ready, exact.ready)
+        for field in ("position", "velocity", "direction", "goal_mixture", "goal_most_likely",
+                      "probability", "mode_probabilities", "hypotheses"):
+            np.testing.assert_allclose(getattr(fast, field), getattr(exact, field), rtol=0,
+                                       atol=1e-9, err_msg=field)
+
+
+def test_a_scene_that_forgets_a_track_is_recognised():
+    from service.core.stateless_goals import _aligned_times, _nothing_forgotten
+
+    rng = np.random.default_rng(1)
+    steady = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
+              walker("b", np.arange(3, 10) * 0.4, (0, 2), (1, 0), rng)]
+    assert _nothing_forgotten(steady, _aligned_times(steady), 2.0)
+    # b unseen from 0.4 s to 3.6 s while a was seen: forgotten in the gap.
+    gap = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
+           walker("b", np.r_[0.0, 0.4, 3.6], (0, 2), (1, 0), rng)]
+    assert not _nothing_forgotten(gap, _aligned_times(gap), 2.0)
+    # The same gap with nobody seen in it: the scene's own tracker never looked.
+    alone_gap = [walker("b", np.r_[0.0, 0.4, 3.6], (0, 2), (1, 0), rng)]
+    assert _nothing_forgotten(alone_gap, _aligned_times(alone_gap), 2.0)
+    # Last seen 2.4 s before the scene's end: forgotten at the end.
+    stale = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
+             walker("b", np.arange(3) * 0.4, (0, 2), (1, 0), rng)]
+    assert not _nothing_forgotten(stale, _aligned_times(stale), 2.0)
+    bad = [Track("b", np.array([0.0, 0.4]), np.array([[0.0, 0.0], [np.nan, 1.0]]))]
+    assert not _nothing_forgotten(bad, _aligned_times(bad), 2.0)
