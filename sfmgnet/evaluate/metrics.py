@@ -102,8 +102,9 @@ def near_collision_rate(positions: np.ndarray, valid: np.ndarray,
 TRAJNET_PERSON_RADIUS_M = 0.1
 #: Parts each segment is cut into for that test (2: its two ends and its middle).
 TRAJNET_INTERPOLATION_PARTS = 2
-#: Targets whose collisions are tested at once.
-TARGETS_PER_CHUNK = 2048
+#: Targets whose collisions are tested at once (their (N, A, T, 2) segment arrays: about 10 MB
+#: each at 75 agents).
+TARGETS_PER_CHUNK = 512
 
 
 def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np.ndarray
@@ -129,23 +130,18 @@ def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np
     for step in range(n_steps - 1, -1, -1):
         following[:, :, step] = after
         after = np.where(others_known[:, :, step], step, after)
-    fractions = np.linspace(0.0, 1.0, TRAJNET_INTERPOLATION_PARTS + 1)
-    hit = np.zeros(others_known.shape[:2], bool)
-    threshold = 2 * TRAJNET_PERSON_RADIUS_M
-    for step in range(n_steps - 1):
-        nxt = following[:, :, step]
-        segment = others_known[:, :, step] & (nxt < n_steps)
-        if not segment.any():
-            continue
-        safe = np.minimum(nxt, n_steps - 1)
-        p0 = primary[:, None, step]  # (N, 1, 2)
-        p1 = np.take_along_axis(primary[:, None], safe[..., None, None], axis=2)[:, :, 0]
-        q0 = others[:, :, step]
-        q1 = np.take_along_axis(others, safe[..., None, None], axis=2)[:, :, 0]
-        gap = [np.linalg.norm((p0 + f * (p1 - p0)) - (q0 + f * (q1 - q0)), axis=-1)
-               for f in fractions]
-        hit |= segment & (np.min(gap, axis=0) <= threshold)
-    return hit.any(axis=1)
+    # Every segment at once: (N, K, T − 1), each step paired with the next known one, in the
+    # primary's position relative to the other's: r(f) = r₀ + f (r₁ − r₀) on a segment.
+    nxt = following[:, :, :-1]
+    segment = others_known[:, :, :-1] & (nxt < n_steps)
+    safe = np.minimum(nxt, n_steps - 1)
+    relative = primary[:, None] - others  # (N, K, T, 2)
+    r0 = relative[:, :, :-1]
+    change = np.take_along_axis(relative, safe[..., None], axis=2) - r0
+    gap = np.full(segment.shape, np.inf)
+    for f in np.linspace(0.0, 1.0, TRAJNET_INTERPOLATION_PARTS + 1):
+        np.minimum(gap, np.linalg.norm(r0 + f * change, axis=-1), out=gap)
+    return (segment & (gap <= 2 * TRAJNET_PERSON_RADIUS_M)).any(axis=(1, 2))
 
 
 def trajnet_collision_rates(positions: np.ndarray, future: np.ndarray, future_mask: np.ndarray,
