@@ -137,7 +137,11 @@ def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np
     safe = np.minimum(nxt, n_steps - 1)
     relative = primary[:, None] - others  # (N, K, T, 2)
     r0 = relative[:, :, :-1]
-    change = np.take_along_axis(relative, safe[..., None], axis=2) - r0
+    # Without gaps each segment ends at the next step: a slice instead of a gather.
+    consecutive = (safe[segment] == np.nonzero(segment)[2] + 1).all()
+    following_relative = (relative[:, :, 1:] if consecutive
+                          else np.take_along_axis(relative, safe[..., None], axis=2))
+    change = following_relative - r0
     gap = np.full(segment.shape, np.inf)
     for f in np.linspace(0.0, 1.0, TRAJNET_INTERPOLATION_PARTS + 1):
         np.minimum(gap, np.linalg.norm(r0 + f * change, axis=-1), out=gap)
