@@ -136,10 +136,17 @@ class DataPlane:
         request's, on their own pool: service/core/workers.py)."""
         return await self.workers.run(call, *args, bulk=bulk)
 
+    async def small_step(self, call: Callable[..., Result], *args: Any, bulk: bool = False
+                         ) -> Result:
+        """A step of a snapshot or an answer: on the event loop's thread when the request is
+        small (its steps take about a millisecond), on the large requests' pool when
+        ``bulk`` (service/core/workers.py)."""
+        return await self.workers.run(call, *args, bulk=bulk, on_loop=True)
+
     async def as_json(self, answer: PredictionAnswer | BatchAnswer) -> bytes:
         """An answer as JSON, written on a worker thread (a large one on the large pool)."""
-        return await self.in_thread(answer_json, answer,
-                                    bulk=answer_size(answer) > LATENCY_LANE_AGENTS)
+        return await self.small_step(answer_json, answer,
+                                     bulk=answer_size(answer) > LATENCY_LANE_AGENTS)
 
     # ------------------------------------------------------------------ sessions
     async def snapshot(self, owner: str, session_id: str, body: SnapshotRequest
@@ -177,21 +184,21 @@ class DataPlane:
         update and estimate are about a millisecond of a 20-agent snapshot)."""
         source, window = engine.card.goal_source, engine.window_steps
         early = not reads_imm_goals(engine) and calibration is None
-        step = await self.in_thread(checked, session, body, calibration, source, window, early,
-                                    bulk=bulk)
+        step = await self.small_step(checked, session, body, calibration, source, window,
+                                     early, bulk=bulk)
         pending = self.scene_call(engine, step.variants, body) if early else None
         try:
-            after, estimate = await self.in_thread(observed, step, bulk=bulk)
+            after, estimate = await self.small_step(observed, step, bulk=bulk)
             if pending is None:
-                step = await self.in_thread(with_scene, step, estimate, source, window,
-                                            bulk=bulk)
+                step = await self.small_step(with_scene, step, estimate, source, window,
+                                             bulk=bulk)
                 pending = self.scene_call(engine, step.variants, body)
             predictions = await pending
         finally:
             if pending is not None:  # a refusal, an error or a cancel: drop what is left
                 pending.cancel()
-        answer = await self.in_thread(answered, step, after, estimate, predictions,
-                                      self.model_info(), bulk=bulk)
+        answer = await self.small_step(answered, step, after, estimate, predictions,
+                                       self.model_info(), bulk=bulk)
         return answer, after
 
     def scene_call(self, engine: Engine, variants: SceneVariants | None,

@@ -1,9 +1,10 @@
 """The worker threads requests' CPU work runs on, off the event loop: one pool for small
 requests and one for large ones, so that a planner's snapshot never queues behind a batch
-being parsed, estimated and answered. (The engine's calls are the scheduler's,
-service/core/engine_scheduler.py, whose bulk lane runs at a lower OS priority; this pool does
-not: its threads hold the GIL most of the time, and one the OS put aside while holding it would
-keep every other thread waiting.)"""
+being parsed, estimated and answered; a small request's short steps may instead run on the
+loop's thread (``on_loop``), and large objects are freed here (``release``). (The engine's
+calls are the scheduler's, service/core/engine_scheduler.py, whose bulk lane runs at a lower OS
+priority; this pool does not: its threads hold the GIL most of the time, and one the OS put
+aside while holding it would keep every other thread waiting.)"""
 
 from __future__ import annotations
 
@@ -56,10 +57,26 @@ class Workers:
             self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu")
         return self._small
 
-    async def run(self, call: Callable[..., Result], *args: Any, bulk: bool = False) -> Result:
-        """``call(*args)`` on a worker thread (of the large requests' pool if ``bulk``)."""
+    async def run(self, call: Callable[..., Result], *args: Any, bulk: bool = False,
+                  on_loop: bool = False) -> Result:
+        """``call(*args)`` on a worker thread (of the large requests' pool if ``bulk``), or,
+        with ``on_loop`` and not ``bulk``, here on the event loop's thread: for the steps of a
+        small request (about a millisecond each: a snapshot's check, tracker update and
+        answer), since a hop to a thread and back costs two GIL hand-offs that each wait
+        behind the large requests' threads (a 20-agent snapshot's p99 under the largest
+        requests: 56-65 ms through threads, 34-38 on the loop; docs/benchmarks.md)."""
+        if on_loop and not bulk:
+            return call(*args)
         return await asyncio.get_running_loop().run_in_executor(
             self.pool(bulk), functools.partial(call, *args))
+
+    def release(self, holder: list[Any]) -> None:
+        """Drop what ``holder`` holds on a large requests' worker thread, not here: freeing a
+        largest request's body or answer (a few hundred thousand Python objects) costs the
+        thread that does it 15-20 ms. The caller keeps no other reference: whoever empties the
+        list frees its contents, and that is the worker."""
+        if holder:
+            self.pool(True).submit(holder.clear)
 
     def close(self) -> None:
         for pool in (self._small, self._bulk):

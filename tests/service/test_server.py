@@ -113,3 +113,23 @@ def test_sigterm_during_a_burst_finishes_in_flight_requests_and_refuses_new_ones
     with pytest.raises(httpx.ConnectError):
         httpx.post(f"{url}/v1/predict", json=predict_body, timeout=5)
     assert "Application shutdown complete" in running.output()
+
+
+def test_a_large_answer_arrives_whole_with_its_length(server, predict_body):
+    """An answer over 1 MiB is sent in parts as the connection takes them (not one write into
+    the transport's buffer): it arrives whole, with its Content-Length and without chunked
+    encoding, and says what the same scene alone says."""
+    from service.api.encoding import STREAMED_ABOVE_BYTES
+
+    single = httpx.post(f"{server}/v1/predict", json=predict_body, timeout=60).json()
+    scenes = [dict(predict_body, modes=5) for _ in range(40)]
+    response = httpx.post(f"{server}/v1/batch", json={"scenes": scenes}, timeout=120)
+    assert response.status_code == 200, response.text
+    assert len(response.content) > STREAMED_ABOVE_BYTES
+    assert int(response.headers["content-length"]) == len(response.content)
+    assert "transfer-encoding" not in response.headers
+    results = response.json()["results"]
+    assert len(results) == 40
+    for result in (results[0], results[-1]):
+        for got, alone in zip(result["agents"], single["agents"], strict=True):
+            np.testing.assert_allclose(got["trajectory"], alone["trajectory"], atol=1e-6)
