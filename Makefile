@@ -115,16 +115,19 @@ loso-collisions: $(STAMP)
 
 # The conditional protocol, leave one scene out (after `make loso`): each fold model of each
 # seed scored with and without a neighbour's true future, the forces-off model and the paper's
-# synthetic one beside the first seed's; then the ratios over the seeds (about 1 h).
+# synthetic one beside the first seed's; univ (26,181 conditioned targets, 75 people a scene)
+# on every 16th start frame; then the ratios over the seeds (about 20 min).
 loso-conditional: $(STAMP)
 	mkdir -p runs/loso-conditional
 	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		stride=1; if [ $$scene = univ ]; then stride=16; fi; \
 		for seed in $(subst $(comma), ,$(LOSO_SEEDS)); do \
 			if [ $$seed = $(firstword $(subst $(comma), ,$(LOSO_SEEDS))) ]; then \
 				extra=",sfmgnet-kinematic,sfmgnet-synthetic"; else extra=""; fi; \
 			$(BIN)/sfmgnet evaluate --scenes $$scene \
 				--model runs/loso/$$scene/seed$$seed/sfmgnet.pt \
 				--predictors cv3,sfmgnet$$extra --condition nearest \
+				--condition-stride $$stride \
 				--json runs/loso-conditional/$$scene-seed$$seed.json || exit 1; \
 		done; \
 	done
