@@ -119,12 +119,17 @@ def test_a_walker_coming_head_on_passes_the_robot_with_room(net):
     assert passing_distance(path, robot_path) >= 0.5
 
 
-def test_a_plan_far_away_changes_nothing(net):
+@pytest.mark.parametrize(("start", "velocity"), [
+    ((60.0, 60.0), (1.0, 0.0)),  # 85 m off, walking alongside
+    ((60.0, 0.0), (-1.0, 0.0)),  # 60 m ahead on the walker's own line, coming at it
+    ((0.0, 60.0), (0.0, -1.0)),  # 60 m to the side, walking toward its line
+], ids=["alongside", "ahead-head-on", "side"])
+def test_a_plan_far_away_changes_nothing(net, start, velocity):
     n = net.window_steps
     walker = walker_window((0, 0), (1.3, 0), n)
     alone, _ = predict(net, [walker], {})
-    far, _ = predict(net, [walker, walker_window((60, 60), (1, 0), n)],
-                     {1: straight_plan((60.0, 60.0), (1.0, 0.0))})
+    far, _ = predict(net, [walker, walker_window(start, velocity, n)],
+                     {1: straight_plan(start, velocity)})
     np.testing.assert_allclose(far[0], alone[0], atol=1e-6)
 
 
