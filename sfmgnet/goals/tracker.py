@@ -20,45 +20,16 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from sfmgnet.config import GoalConfig
+from sfmgnet.goals.estimate import GoalEstimate
 from sfmgnet.goals.hypotheses import ctrv_endpoints, turn_angles
 from sfmgnet.goals.imm import GoalDirectedModel, IMMState, combined_mean, predict_update
 
 STATE_VERSION = 1
-
-
-@dataclass(frozen=True)
-class GoalEstimate:
-    """Goal estimates of n tracks (in the order asked for), each with H hypotheses.
-
-    Attributes:
-        ready: (n,) bool: seen at least twice, so a velocity and hypotheses exist.
-        position: (n, 2) estimated position [m]; velocity: (n, 2) [m/s].
-        goal_mixture: (n, 2) Σ_k μ_k g_k [m]; goal_most_likely: (n, 2) the g_k of largest μ_k.
-        direction: (n, 2) e_α, unit Σ_k μ_k e_k with e_k the direction to g_k (0 if not ready).
-        probability: (n,) μ of the most likely hypothesis.
-        mode_probabilities: (n, H) μ_k; hypotheses: (n, H, 2) g_k [m] (CTRV first, then
-            destinations).
-    """
-
-    ready: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    goal_mixture: np.ndarray
-    goal_most_likely: np.ndarray
-    direction: np.ndarray
-    probability: np.ndarray
-    mode_probabilities: np.ndarray
-    hypotheses: np.ndarray
-
-    def take(self, rows: Sequence[int] | np.ndarray | slice) -> GoalEstimate:
-        """The estimates of ``rows`` (indices or a slice into this one's tracks)."""
-        return GoalEstimate(*(getattr(self, f.name)[rows] for f in fields(self)))
 
 
 def _norm(vec: np.ndarray) -> np.ndarray:
@@ -148,15 +119,9 @@ class GoalTracker:
             ValueError: on duplicate ids, a shape mismatch, non-finite values, or a timestamp
                 not after the previous one. Nothing is changed then.
         """
-        keys = list(map(str, ids))
-        z = np.asarray(positions, dtype=np.float64).reshape(-1, 2) if len(keys) else np.zeros(
-            (0, 2))
-        if z.shape != (len(keys), 2):
-            raise ValueError(f"positions must have shape ({len(keys)}, 2), got {z.shape}")
-        if len(set(keys)) != len(keys):
-            raise ValueError("ids must be unique within one update")
-        if not np.isfinite(z).all() or not np.isfinite(timestamp):
-            raise ValueError("positions and timestamp must be finite")
+        keys, z, found = self._observations(ids, positions)
+        if not np.isfinite(timestamp):
+            raise ValueError("timestamp must be finite")
         f = np.zeros_like(z) if accelerations is None else np.asarray(
             accelerations, dtype=np.float64).reshape(-1, 2)
         if f.shape != z.shape or not np.isfinite(f).all():
@@ -164,8 +129,6 @@ class GoalTracker:
         if self.last_timestamp is not None and not timestamp > self.last_timestamp:
             raise ValueError(f"timestamp {timestamp} is not after the previous update's "
                              f"{self.last_timestamp}")
-        # Each key's row, −1 if new (map keeps the 1000-track loop in C).
-        found = np.array(list(map(self._row.get, keys, itertools.repeat(-1))), dtype=np.int64)
         known = found >= 0
         self._advance(found[known], z[known], f[known], timestamp)
         self._add_tracks(list(itertools.compress(keys, ~known)), z[~known], timestamp)
@@ -176,37 +139,42 @@ class GoalTracker:
     def update_each_at(self, ids: Sequence[object],
                        positions: np.ndarray | Sequence[Sequence[float]],
                        times_s: np.ndarray | Sequence[float]) -> None:
-        """Feed one observation of each of ``ids``, each at its own time ``times_s`` [s]:
-        every track advances by its own time since last seen, exactly as :meth:`update` would
-        advance it at that time (tracks do not interact), but in one call for all of them.
-        Nothing is forgotten (the caller knows no track would have been: see
-        service/core/stateless_goals.py) and no timestamp order across tracks is kept, so
-        :meth:`update` may not follow on the same tracker.
+        """Feed one observation of each of ``ids``, each at its own time ``times_s`` [s], in
+        one call: each track advances exactly as :meth:`update` at that time would advance it
+        (tracks do not interact). Nothing is forgotten and no order across tracks is kept, so
+        :meth:`update` may not follow on this tracker (service/core/stateless_goals.py).
 
         Raises:
-            ValueError: on duplicate ids, a shape mismatch, non-finite values, or a time not
-                after its track's previous one. Nothing is changed then.
+            ValueError: as :meth:`update`, or a time not after its track's previous one.
         """
-        keys = list(map(str, ids))
-        z = np.asarray(positions, dtype=np.float64).reshape(-1, 2) if len(keys) else np.zeros(
-            (0, 2))
+        keys, z, found = self._observations(ids, positions)
         times = np.asarray(times_s, dtype=np.float64).reshape(-1)
-        if z.shape != (len(keys), 2) or times.shape != (len(keys),):
-            raise ValueError(f"positions must have shape ({len(keys)}, 2) and times "
-                             f"({len(keys)},), got {z.shape} and {times.shape}")
-        if len(set(keys)) != len(keys):
-            raise ValueError("ids must be unique within one update")
-        if not (np.isfinite(z).all() and np.isfinite(times).all()):
-            raise ValueError("positions and timestamps must be finite")
-        found = np.array(list(map(self._row.get, keys, itertools.repeat(-1))), dtype=np.int64)
+        if times.shape != (len(keys),) or not np.isfinite(times).all():
+            raise ValueError(f"times must be finite with shape ({len(keys)},)")
         known = found >= 0
         if not (times[known] > self.last_time[found[known]]).all():
             raise ValueError("a time is not after its track's previous one")
         self._advance(found[known], z[known], np.zeros_like(z[known]), times[known])
         self._add_tracks(list(itertools.compress(keys, ~known)), z[~known], times[~known])
-        latest = float(times.max()) if len(times) else None
-        if latest is not None and (self.last_timestamp is None or latest > self.last_timestamp):
-            self.last_timestamp = latest
+
+    def _observations(self, ids: Sequence[object],
+                      positions: np.ndarray | Sequence[Sequence[float]]
+                      ) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """(keys, positions (n, 2), each key's row or −1 if new).
+
+        Raises:
+            ValueError: a shape mismatch, duplicate ids or non-finite positions."""
+        keys = list(map(str, ids))
+        z = np.asarray(positions, dtype=np.float64).reshape(-1, 2) if keys else np.zeros((0, 2))
+        if z.shape != (len(keys), 2):
+            raise ValueError(f"positions must have shape ({len(keys)}, 2), got {z.shape}")
+        if len(set(keys)) != len(keys):
+            raise ValueError("ids must be unique within one update")
+        if not np.isfinite(z).all():
+            raise ValueError("positions must be finite")
+        # map keeps the 1000-track loop in C.
+        return keys, z, np.array(list(map(self._row.get, keys, itertools.repeat(-1))),
+                                 dtype=np.int64)
 
     def _add_tracks(self, keys: list[str], z: np.ndarray,
                     timestamp: float | np.ndarray) -> None:
