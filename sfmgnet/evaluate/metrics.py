@@ -124,6 +124,10 @@ def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np
         (N,) bool.
     """
     n_steps = primary.shape[1]
+    # Others no target of this chunk ever sees (padding rows, people gone) add nothing.
+    seen = others_known.any(axis=(0, 2))
+    if not seen.all():
+        others, others_known = others[:, seen], others_known[:, seen]
     # Index of the next known step after each step (n_steps: none).
     following = np.full(others_known.shape, n_steps)
     after = np.full(others_known.shape[:2], n_steps)
