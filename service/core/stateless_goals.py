@@ -94,8 +94,8 @@ def _group_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[f
                                                destinations, config), strict=True))
     rest = [s for s in members if s not in found]
     if rest:
-        found.update(zip(rest, _estimates_by_time(scenes, rest, keys, destinations, config),
-                         strict=True))
+        found.update(zip(rest, _estimates_by_time(scenes, rest, keys, aligned, destinations,
+                                                  config), strict=True))
     return [found[s] for s in members]
 
 
@@ -142,25 +142,31 @@ def _estimates_by_observation(scenes: Sequence[tuple[Sequence[Track], Sequence[S
         return []
     tracks = [t for s in members for t in scenes[s][0]]
     track_keys = [k for s in members for k in keys[s]]
-    times = [own for s in members for own in aligned[s]]
     counts = np.array([len(t.times_s) for t in tracks])
+    first = np.cumsum(counts) - counts  # each track's first row in the flat arrays
+    times = np.concatenate([own for s in members for own in aligned[s]])
+    positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
     tracker = GoalTracker(dataclasses.replace(config, forget_after_s=math.inf),
                           list(destinations) or None)
     for k in range(int(counts.max())):
-        alive = np.flatnonzero(counts > k).tolist()
-        tracker.update_each_at([track_keys[i] for i in alive],
-                               np.array([tracks[i].positions[k] for i in alive]),
-                               np.array([times[i][k] for i in alive]))
-    everything = tracker.estimate(track_keys)
-    estimates, start = [], 0
-    for s in members:
-        estimates.append(everything.take(slice(start, start + len(keys[s]))))
-        start += len(keys[s])
-    return estimates
+        alive = np.flatnonzero(counts > k)
+        rows = first[alive] + k
+        tracker.update_each_at([track_keys[i] for i in alive.tolist()], positions[rows],
+                               times[rows])
+    return _per_scene(tracker.estimate(track_keys), members, keys)
+
+
+def _per_scene(everything: GoalEstimate, members: Sequence[int],
+               keys: Mapping[int, list[str]]) -> list[GoalEstimate]:
+    """Each of ``members``' rows of one estimate of all their tracks, in their order."""
+    ends = np.cumsum([len(keys[s]) for s in members])
+    return [everything.take(slice(end - len(keys[s]), end))
+            for s, end in zip(members, ends.tolist(), strict=True)]
 
 
 def _estimates_by_time(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[float]]]],
                        members: Sequence[int], keys: Mapping[int, list[str]],
+                       aligned: Mapping[int, list[np.ndarray]],
                        destinations: Sequence[Sequence[float]], config: GoalConfig
                        ) -> list[GoalEstimate | None]:
     """The estimates of ``members`` through one tracker fed time by time, forgetting as each
@@ -168,12 +174,9 @@ def _estimates_by_time(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence
     # Every observation of the group as flat arrays, ordered by aligned time: the loop below
     # then runs once per distinct time, not once per observation.
     tracks = [t for s in members for t in scenes[s][0]]
-    ends = [max(float(t.times_s[-1]) for t in scenes[s][0]) for s in members]
     counts = np.array([len(t.times_s) for t in tracks])
     scene_of_track = np.repeat(members, [len(scenes[s][0]) for s in members])
-    end_of_track = np.repeat(ends, [len(scenes[s][0]) for s in members])
-    times = np.round(np.concatenate([t.times_s for t in tracks])
-                     - np.repeat(end_of_track, counts), _ALIGNED_TIME_DECIMALS)
+    times = np.concatenate([own for s in members for own in aligned[s]])
     positions = np.concatenate([t.positions for t in tracks]).reshape(-1, 2)
     key_of = np.repeat(np.array([k for s in members for k in keys[s]], dtype=object), counts)
     scene_of = np.repeat(scene_of_track, counts)
@@ -191,9 +194,6 @@ def _estimates_by_time(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence
     # One estimate of every scene whose tracks all survived, then each scene's rows of it.
     complete = (members if len(tracker) == len(tracks)
                 else [s for s in members if all(k in tracker for k in keys[s])])
-    everything = tracker.estimate([k for s in complete for k in keys[s]])
-    rows, start = {}, 0
-    for s in complete:
-        rows[s] = slice(start, start + len(keys[s]))
-        start += len(keys[s])
-    return [everything.take(rows[s]) if s in rows else None for s in members]
+    found = dict(zip(complete, _per_scene(
+        tracker.estimate([k for s in complete for k in keys[s]]), complete, keys), strict=True))
+    return [found.get(s) for s in members]

@@ -122,7 +122,7 @@ def test_observation_by_observation_gives_what_time_by_time_gives():
                for s in members)
     kept = members
     by_observation = _estimates_by_observation(scenes, kept, keys, aligned, [], config)
-    by_time = _estimates_by_time(scenes, kept, keys, [], config)
+    by_time = _estimates_by_time(scenes, kept, keys, aligned, [], config)
     for fast, exact in zip(by_observation, by_time, strict=True):
         assert exact is not None
         np.testing.assert_array_equal(fast.ready, exact.ready)
