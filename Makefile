@@ -15,7 +15,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 	bench-ros \
 	bench-fairness \
 	train-real loso \
-	loso-modes loso-collisions loso-conditional \
+	loso-modes loso-collisions loso-conditional loso-uncertainty \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -103,6 +103,23 @@ loso-modes: $(STAMP)
 		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
 			--predictors cv,cv3,sfmgnet --modes 5 --json runs/loso-modes/$$scene.json || exit 1; \
 	done
+
+# Stated spreads, leave one scene out (after `make loso`): each fold's model's covariances
+# fitted on its own training scenes (`sfmgnet calibrate-spread`, with the cv-spread
+# baseline's slope), then NLL and ellipse coverage on the scene it never saw, and the
+# reliability figure (about 30 min on 2 cores, two folds at once).
+loso-uncertainty: $(STAMP)
+	mkdir -p runs/loso-uncertainty
+	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		( $(BIN)/sfmgnet calibrate-spread --model runs/loso/$$scene/seed0/sfmgnet.pt && \
+		  $(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
+			--predictors cv,cv3,cv-spread,sfmgnet \
+			--json runs/loso-uncertainty/$$scene.json \
+			> runs/loso-uncertainty/$$scene.txt 2>&1 ) & \
+		if [ $$scene = $(firstword $(subst $(comma), ,$(REAL_SCENES))) ]; then :; else wait; fi; \
+	done; wait
+	cat runs/loso-uncertainty/*.txt | grep -A 5 "^NLL"
+	$(BIN)/sfmgnet plot-calibration runs/loso-uncertainty/*.json --out runs/loso-uncertainty/calibration.png
 
 # Trajnet++'s Col-I / Col-II beside ADE/FDE, leave one scene out (after `make loso`; ~4 min).
 loso-collisions: $(STAMP)

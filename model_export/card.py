@@ -24,6 +24,7 @@ from sfmgnet.goals.modes import ModeCalibration
 from sfmgnet.model_card import ModelCard, card_path_for
 from sfmgnet.nn.rollout import RolloutNetwork
 from sfmgnet.nn.weights import load_network, training_card
+from sfmgnet.uncertainty import SpreadCalibration, load_spread_calibration, spread_path_for
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ def model_card(net: RolloutNetwork, onnx_path: Path, weights: Path, metadata: di
         constants=training.get("constants", {}),
         goal_source=goal_source,
         mode_calibration=mode_calibration_of(weights),
+        spread=spread_of(weights),
     )
 
 
@@ -81,6 +83,13 @@ def mode_calibration_of(weights: Path) -> ModeCalibration | None:
     calibrate-modes``); None if there is none."""
     path = modes_path_for(weights)
     return load_mode_calibration(path) if path.is_file() else None
+
+
+def spread_of(weights: Path) -> SpreadCalibration | None:
+    """The weights' spread calibration (``<weights>.spread.json``, from ``sfmgnet
+    calibrate-spread``); None if there is none."""
+    path = spread_path_for(weights)
+    return load_spread_calibration(path) if path.is_file() else None
 
 
 def write_card(onnx_path: Path, card: ModelCard) -> Path:

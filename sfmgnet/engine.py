@@ -33,6 +33,7 @@ from sfmgnet.engine_contract import (
 )
 from sfmgnet.hashing import file_sha256
 from sfmgnet.model_card import SHIPPED_MODEL, ModelCard, ModelCardError, card_path_for
+from sfmgnet.uncertainty import position_covariance
 
 logger = logging.getLogger(__name__)
 
@@ -54,6 +55,9 @@ class SceneInput:
         segments: (M, 2, 2) wall segments (None: none); circles: (C, 3) ``(x, y, r)``.
         plan: (A, 12, 2) known future positions every 0.4 s of the agents of ``plan_mask``
             (A,) bool, which follow it instead of being predicted (None: nobody).
+        mode_copy: the scene is one of several futures (its agents head for a mode's goal):
+            its covariances are the card's ``spread.mode_variance_scale`` times the single
+            future's function.
     """
 
     window: np.ndarray
@@ -63,6 +67,7 @@ class SceneInput:
     circles: np.ndarray | None = None
     plan: np.ndarray | None = None
     plan_mask: np.ndarray | None = None
+    mode_copy: bool = False
 
     @property
     def n_agents(self) -> int:
@@ -72,11 +77,13 @@ class SceneInput:
 @dataclass(frozen=True)
 class ScenePrediction:
     """positions (A, 12, 2) [m], velocities (A, 12, 2) [m/s] and forces (A, 12, 5, 2) [m/s²]
-    in ``contract.PREDICTED_FORCES`` order, every 0.4 s."""
+    in ``contract.PREDICTED_FORCES`` order, every 0.4 s; covariance (A, 12, 3) σxx, σxy, σyy
+    of each position [m²] where the card has a spread (sfmgnet.uncertainty), else None."""
 
     positions: np.ndarray
     velocities: np.ndarray
     forces: np.ndarray
+    covariance: np.ndarray | None = None
 
 
 def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
@@ -241,6 +248,8 @@ class Engine:
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
         #: How this graph's modes get their probabilities (sfmgnet.goals.modes; None: none).
         self.mode_calibration = self.card.mode_calibration
+        #: How each predicted position's covariance is computed (None: the card has none).
+        self.spread = self.card.spread
         self.compiled = (CompiledRollout.load(self.card.compiled, model_path.parent) if compiled
                          else CompiledRollout([], "turned off"))
         #: Calls of :meth:`run_padded` by the path that served them.
@@ -342,7 +351,11 @@ class Engine:
         for chunk, (positions, velocities, forces) in zip(chunks, outputs, strict=True):
             for j, i in enumerate(chunk):
                 k = scenes[i].n_agents
-                results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k])
+                covariance = (None if self.spread is None else position_covariance(
+                    self.spread, np.asarray(scenes[i].window), positions[j, :k],
+                    self.spread.mode_variance_scale if scenes[i].mode_copy else 1.0))
+                results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k],
+                                             covariance)
         return results  # type: ignore[return-value]
 
     def describe(self) -> dict[str, Any]:

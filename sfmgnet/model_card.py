@@ -17,6 +17,7 @@ from typing import Any
 
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE, GOAL_SOURCES, SIM_STEP_S
 from sfmgnet.goals.modes import ModeCalibration
+from sfmgnet.uncertainty import SpreadCalibration
 
 #: The shipped model (its card ``models/sfmgnet.json``): what the service, the evaluation's
 #: ``sfmgnet-onnx`` and the export default to.
@@ -48,6 +49,8 @@ class ModelCard:
             training reported (free-form, shown as is).
         goal_source: where its goal direction comes from (``contract.GOAL_SOURCES``).
         mode_calibration: how its modes get their probabilities (None: it has none).
+        spread: how each predicted position's covariance is computed from the prediction
+            (sfmgnet.uncertainty; None: predictions carry none).
         parity: the export's measured agreement with torch (free-form).
         compiled: the fixed-shape buckets of the latency path (None: none).
     """
@@ -70,6 +73,7 @@ class ModelCard:
     constants: Mapping[str, Any] = field(default_factory=dict)
     goal_source: str = DEFAULT_GOAL_SOURCE
     mode_calibration: ModeCalibration | None = None
+    spread: SpreadCalibration | None = None
     parity: Mapping[str, Any] = field(default_factory=dict)
     compiled: Mapping[str, Any] | None = None
 
@@ -124,7 +128,7 @@ class ModelCard:
             value = getattr(self, spec.name)
             if spec.name == "compiled" and value is None:
                 continue  # a card without buckets has no such key
-            if isinstance(value, ModeCalibration):
+            if isinstance(value, ModeCalibration | SpreadCalibration):
                 value = value.to_dict()
             elif isinstance(value, tuple):
                 value = list(value)
@@ -143,6 +147,10 @@ def _typed(name: str, value: Any) -> Any:
     """A card field's JSON value as the field's type (raises what the check finds)."""
     if name == "mode_calibration":
         return None if value is None else ModeCalibration.from_dict(value)
+    if name == "spread":
+        if value is not None and not isinstance(value, Mapping):
+            raise TypeError("expected an object or null")
+        return None if value is None else SpreadCalibration.from_dict(value)
     if name == "compiled":
         if value is not None and not isinstance(value, Mapping):
             raise TypeError("expected an object or null")

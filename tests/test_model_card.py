@@ -43,6 +43,8 @@ def test_a_minimal_card_takes_the_defaults():
     ("training_scenes", [1], "expected a list of scene names"),
     ("contract", [], "expected an object"),
     ("mode_calibration", {"rank_logits": []}, ""),
+    ("spread", [], "expected an object or null"),
+    ("spread", {"along": [[0.1] * 4] * 12, "across": [[-1.0] * 4] * 12}, "across must be"),
     ("onnx_sha256", None, "expected a string"),
 ])
 def test_a_bad_field_is_a_card_error_naming_it(field, value, reason):

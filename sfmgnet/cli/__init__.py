@@ -19,13 +19,14 @@ from sfmgnet.cli import (
     replay,
     serve,
     simulate,
+    spread,
     train,
 )
 from sfmgnet.cli.common import CommandError
 
 __all__ = ["CommandError", "build_parser", "main"]
 #: The subcommand modules, in the order ``--help`` lists them.
-FAMILIES = (simulate, evaluate, conditional, train, modes, export, serve, replay, figures)
+FAMILIES = (simulate, evaluate, conditional, train, modes, spread, export, serve, replay, figures)
 
 
 def build_parser() -> argparse.ArgumentParser:

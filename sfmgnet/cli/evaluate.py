@@ -73,6 +73,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         format_trajnet_collision_table,
     )
     from sfmgnet.evaluate.registry import PredictorError, build_predictors
+    from sfmgnet.evaluate.spread import format_spread_table
     from sfmgnet.evaluate.windows import scene_windows
 
     root = data_root_of(args)
@@ -125,6 +126,9 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     print("ADE [m] by the target's observed mean speed (windows): standing < 0.1 m/s, slow "
           "0.1-0.6, walking 0.6-1.0, fast >= 1.0")
     print(format_speed_table(results))
+    if spread_table := format_spread_table(results):
+        print()
+        print(spread_table)
     results["intervals"] = ratio_intervals(scenes, errors, args.predictors)
     if any(results["intervals"].values()):
         print()

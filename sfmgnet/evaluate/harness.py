@@ -20,6 +20,7 @@ from sfmgnet.evaluate.metrics import (
     trajnet_collision_rates,
 )
 from sfmgnet.evaluate.predictors import Predictor
+from sfmgnet.evaluate.spread import spread_scores
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 
 logger = logging.getLogger(__name__)
@@ -83,6 +84,8 @@ def evaluate_windows(windows: WindowBatch, predictor: Predictor,
             prediction.positions, windows.future, windows.future_mask, windows.agent_mask,
             windows.target_mask).items() if k != "targets"},
     }
+    if prediction.covariance is not None:
+        result["spread"] = spread_scores(prediction.positions, prediction.covariance, windows)
     logger.info("%s on %s: %d windows in %.2f s", predictor.name, windows.scene,
                 len(ade), time.perf_counter() - started)
     return result

@@ -32,6 +32,7 @@ from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.predictors import Prediction, observed_displacements
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.goals.modes import ModeCalibration, ModeCandidates, goal_modes, mode_candidates
+from sfmgnet.uncertainty import gaussian_log_density, position_covariance
 
 #: Calibration bins with fewer (probability, best) pairs are not judged.
 MIN_CALIBRATION_PAIRS = 100
@@ -42,11 +43,13 @@ CV_SAMPLED_HEADING_STD_DEG = 25.0
 @dataclass(frozen=True)
 class ModePrediction:
     """M futures of every agent slot: positions (S, A, M, 12, 2) [m], probabilities (S, A, M)
-    (most probable first; with the remainder, (S, A), they sum to 1)."""
+    (most probable first; with the remainder, (S, A), they sum to 1); covariance
+    (S, A, M, 12, 3) of each position [m²] where the predictor states a spread."""
 
     positions: np.ndarray
     probabilities: np.ndarray
     remainder: np.ndarray
+    covariance: np.ndarray | None = None
 
 
 class MultimodalPredictor(Protocol):
@@ -107,9 +110,15 @@ class NetworkModes:
         inputs, candidates = self.candidates(windows)
         modes = goal_modes(candidates, n_modes, self.calibration)
         shape = windows.agent_mask.shape
-        return ModePrediction(self.rollouts(inputs, modes.goal_points),
-                              modes.probabilities.reshape(*shape, n_modes),
-                              modes.remainder.reshape(shape))
+        positions = self.rollouts(inputs, modes.goal_points)
+        spread = getattr(self.predictor, "spread", None) or getattr(
+            getattr(self.predictor, "engine", None), "spread", None)
+        covariance = None if spread is None else position_covariance(
+            spread, np.broadcast_to(inputs["window"][:, :, None], (
+                *positions.shape[:3], *inputs["window"].shape[2:])), positions,
+            spread.mode_variance_scale)
+        return ModePrediction(positions, modes.probabilities.reshape(*shape, n_modes),
+                              modes.remainder.reshape(shape), covariance)
 
 
 @dataclass(frozen=True)
@@ -151,6 +160,8 @@ class ModeScores:
     nll: float
     windows: int
     calibration: list[dict[str, float]] = field(default_factory=list)
+    #: NLL under the predictor's own stated covariances (None: it states none) [nats].
+    spread_nll: float | None = None
 
     @property
     def calibration_gap(self) -> float:
@@ -162,7 +173,7 @@ class ModeScores:
     def as_dict(self) -> dict[str, Any]:
         return {"min_ade": self.min_ade, "min_fde": self.min_fde, "nll": self.nll,
                 "windows": self.windows, "calibration": self.calibration,
-                "calibration_gap": self.calibration_gap}
+                "calibration_gap": self.calibration_gap, "spread_nll": self.spread_nll}
 
 
 def score_modes(prediction: ModePrediction, windows: WindowBatch, spread_mps: float
@@ -177,10 +188,11 @@ def score_modes(prediction: ModePrediction, windows: WindowBatch, spread_mps: fl
     ade, fde = mode_displacement_errors(futures, truth[:, 0])
     sigma = horizon_spread_m(spread_mps, windows.step_s)
     log_density = (-(distance**2) / (2 * sigma**2) - np.log(2 * math.pi * sigma**2)).sum(-1)
-    with np.errstate(divide="ignore"):
-        joint = np.log(weight) + log_density
-    peak = joint.max(axis=1, keepdims=True)
-    log_mixture = peak[:, 0] + np.log(np.exp(joint - peak).sum(axis=1))
+    log_mixture = mixture_log_density(weight, log_density)
+    spread_nll = None
+    if prediction.covariance is not None and len(futures):
+        stated = gaussian_log_density(futures - truth, prediction.covariance[target]).sum(-1)
+        spread_nll = float(-mixture_log_density(weight, stated).mean() / HORIZON_STEPS)
     best = ade.argmin(axis=1)
     is_best = np.zeros_like(weight, bool)
     is_best[np.arange(len(best)), best] = True
@@ -198,7 +210,15 @@ def score_modes(prediction: ModePrediction, windows: WindowBatch, spread_mps: fl
     return ModeScores(float(ade.min(1).mean()) if n else float("nan"),
                       float(fde.min(1).mean()) if n else float("nan"),
                       float(-log_mixture.mean() / HORIZON_STEPS) if n else float("nan"), n,
-                      calibration)
+                      calibration, spread_nll)
+
+
+def mixture_log_density(weight: np.ndarray, log_density: np.ndarray) -> np.ndarray:
+    """(N,) log Σ_m w_m exp(log_density_m) of weights and log densities (N, M)."""
+    with np.errstate(divide="ignore"):
+        joint = np.log(weight) + log_density
+    peak = joint.max(axis=1, keepdims=True)
+    return peak[:, 0] + np.log(np.exp(joint - peak).sum(axis=1))
 
 
 def evaluate_modes(scenes: Mapping[str, WindowBatch], predictors: Sequence[MultimodalPredictor],
@@ -224,13 +244,15 @@ def format_modes_table(results: Mapping[str, Any], digits: int = 3) -> str:
     names = list(results["average"])
     m = results["modes"]
     lines = [f"minADE_{m}/minFDE_{m} [m], NLL [nats per position, σ_t = "
-             f"{results['spread_mps']} m/s × t], largest calibration gap (bins of ≥ "
-             f"{MIN_CALIBRATION_PAIRS} pairs)",
+             f"{results['spread_mps']} m/s × t; stated: under the model's own covariances], "
+             f"largest calibration gap (bins of ≥ {MIN_CALIBRATION_PAIRS} pairs)",
              "| scene | " + " | ".join(f"{n} min | {n} NLL | {n} gap" for n in names) + " |",
              "|---" * (3 * len(names) + 1) + "|"]
     for scene, row in results["scenes"].items():
         cells = [f"{row[n]['min_ade']:.{digits}f}/{row[n]['min_fde']:.{digits}f} | "
-                 f"{row[n]['nll']:.2f} | {row[n]['calibration_gap']:.2f}" for n in names]
+                 f"{row[n]['nll']:.2f}" + (f" (stated {row[n]['spread_nll']:.2f})"
+                                           if row[n].get("spread_nll") is not None else "")
+                 + f" | {row[n]['calibration_gap']:.2f}" for n in names]
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
     avg = results["average"]
     lines.append("| average | " + " | ".join(

@@ -19,6 +19,7 @@ from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.nn.rollout import RolloutNetwork, network_rollout
 from sfmgnet.nn.weights import load_network
 from sfmgnet.physics.forces import Obstacles
+from sfmgnet.uncertainty import SpreadCalibration, position_covariance
 
 __all__ = ["load_network", "network_inputs"]
 
@@ -64,6 +65,8 @@ class SFMGNetPredictor:
     params: SFMGParams = field(default_factory=SFMGParams)
     goal_config: GoalConfig = field(default_factory=GoalConfig)
     goal_source: str = DEFAULT_GOAL_SOURCE
+    #: Each position's covariance (sfmgnet.uncertainty; None: positions only).
+    spread: SpreadCalibration | None = None
 
     @property
     def window_steps(self) -> int:
@@ -81,7 +84,9 @@ class SFMGNetPredictor:
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
                                      x["group_id"], obstacles, x["module_mask"], self.params,
                                      plan=x["plan"], plan_mask=x["plan_mask"])
-        return Prediction(result.positions.double().numpy(), result.forces.double().numpy())
+        positions = result.positions.double().numpy()
+        return Prediction(positions, result.forces.double().numpy(),
+                          covariance_of(self.spread, inputs["window"], positions))
 
 
 @dataclass
@@ -106,4 +111,11 @@ class SFMGNetONNXPredictor:
     def run_inputs(self, inputs: dict[str, np.ndarray]) -> Prediction:
         """The rollout of graph-format inputs (:func:`network_inputs`)."""
         positions, _, forces = self.engine.run_many_padded(inputs)
-        return Prediction(positions, forces)
+        return Prediction(positions, forces,
+                          covariance_of(self.engine.spread, inputs["window"], positions))
+
+
+def covariance_of(spread: SpreadCalibration | None, window: np.ndarray, positions: np.ndarray
+                  ) -> np.ndarray | None:
+    """(S, A, 12, 3) each position's covariance from the graph-format ``window``, or None."""
+    return None if spread is None else position_covariance(spread, window, positions)

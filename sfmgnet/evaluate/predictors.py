@@ -20,6 +20,7 @@ from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 from sfmgnet.physics.integrate import State
 from sfmgnet.physics.rollout import rollout
+from sfmgnet.uncertainty import isotropic_covariance
 
 
 @dataclass(frozen=True)
@@ -30,10 +31,13 @@ class Prediction:
         positions: (S, A, 12, 2) float64 predicted positions at the 12 future steps [m].
         forces: (S, A, 12, 5, 2) float64 accelerations [m/s²] in ``PREDICTED_FORCES`` order
             (goal, obstacle, pedestrian, group, total) at each predicted step, or None.
+        covariance: (S, A, 12, 3) float64 σxx, σxy, σyy of each predicted position [m²]
+            (sfmgnet.uncertainty), or None: the predictor states no spread.
     """
 
     positions: np.ndarray
     forces: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
 
 class Predictor(Protocol):
@@ -66,17 +70,24 @@ class ConstantVelocity:
     """Constant velocity from the mean of the last ``n_displacements`` observed displacements.
 
     ``cv`` uses one (the last), ``cv3`` three: annotation noise makes the second much stronger
-    on eth and weaker on zara.
+    on eth and weaker on zara. With ``spread_mps`` each position carries the isotropic
+    σ_t = ``spread_mps`` × t (``cv-spread``: the slope fitted on a model's training scenes,
+    sfmgnet.train.spread_calibration).
     """
 
     name: str = "cv"
     n_displacements: int = 1
+    spread_mps: float | None = None
 
     def predict(self, windows: WindowBatch) -> Prediction:
         step, _ = observed_displacements(windows, self.n_displacements)
         now = windows.history[:, :, OBSERVED_STEPS - 1]
         ahead = np.arange(1, HORIZON_STEPS + 1)[None, None, :, None]
-        return Prediction(now[:, :, None, :] + ahead * step[:, :, None, :])
+        covariance = None if self.spread_mps is None else isotropic_covariance(
+            self.spread_mps * windows.step_s * np.arange(1, HORIZON_STEPS + 1),
+            windows.agent_mask.shape)
+        return Prediction(now[:, :, None, :] + ahead * step[:, :, None, :],
+                          covariance=covariance)
 
 
 @dataclass(frozen=True)

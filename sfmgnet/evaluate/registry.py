@@ -9,13 +9,14 @@ from pathlib import Path
 
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor, SFMGNetPredictor
-from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
+from sfmgnet.evaluate.predictors import ConstantVelocity, Predictor, baseline_predictors
 from sfmgnet.evaluate.teacher_forced import (
     TeacherForcedConstantVelocity,
     TeacherForcedSFMGNet,
 )
 from sfmgnet.model_card import SHIPPED_MODEL
 from sfmgnet.nn.weights import load_network, training_card, training_scenes
+from sfmgnet.uncertainty import SpreadCalibration, load_spread_calibration, spread_path_for
 
 #: Default location of the shipped weights: the real-data model, and the paper's
 #: synthetic-trained model kept as a labelled baseline.
@@ -50,9 +51,21 @@ def network_predictors(model: Path, goal_source: str | None = None,
     if teacher_forced and net.architecture != "synthetic":
         raise ValueError(f"{model}: the teacher-forced protocol is the paper's, defined for "
                          "its synthetic-trained model only")
-    kind = TeacherForcedSFMGNet if teacher_forced else SFMGNetPredictor
-    return {prefix + suffix: kind(net, prefix + suffix, ablation, goal_source=goal_source)
+    if teacher_forced:
+        return {prefix + suffix: TeacherForcedSFMGNet(net, prefix + suffix, ablation,
+                                                      goal_source=goal_source)
+                for suffix, ablation in ALL_SUFFIXES.items()}
+    spread = spread_calibration_of(model)
+    return {prefix + suffix: SFMGNetPredictor(net, prefix + suffix, ablation,
+                                              goal_source=goal_source, spread=spread)
             for suffix, ablation in ALL_SUFFIXES.items()}
+
+
+def spread_calibration_of(model: Path) -> SpreadCalibration | None:
+    """The spread calibration beside the weights ``model`` (``sfmgnet calibrate-spread``),
+    None if there is none."""
+    path = spread_path_for(model)
+    return load_spread_calibration(path) if path.is_file() else None
 
 
 def build_predictors(names: Sequence[str], protocol: str = "rollout",
@@ -90,8 +103,19 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
         known["sfmgnet-onnx"] = SFMGNetONNXPredictor(
             engine, goal_source=goal_source or engine.card.goal_source)
         seen["sfmgnet-onnx"] = list(engine.card.training_scenes)
+    if "cv-spread" in names and not teacher_forced:
+        try:
+            spread = spread_calibration_of(model)
+        except ValueError as error:
+            raise PredictorError("model", str(error)) from error
+        if spread is None:
+            raise PredictorError("model", f"cv-spread: {spread_path_for(model)} does not exist "
+                                 f"(run `sfmgnet calibrate-spread --model {model}`)")
+        known["cv-spread"] = ConstantVelocity("cv-spread", 1, spread.cv_spread_mps)
+        seen["cv-spread"] = list(spread.scenes)
     if unknown := [name for name in names if name not in known]:
-        every = [*known, *(n for n in [*family_of, "sfmgnet-onnx"] if n not in known)]
+        every = [*known, *(n for n in [*family_of, "sfmgnet-onnx", "cv-spread"]
+                           if n not in known)]
         raise PredictorError("names", f"unknown {', '.join(unknown)} under the {protocol} "
                              f"protocol; known: {', '.join(every)}")
     return [known[name] for name in names], seen
