@@ -1133,6 +1133,23 @@ components:
             type: array
           - type: 'null'
           title: Trajectory
+        covariance:
+          anyOf:
+          - items:
+              prefixItems:
+              - type: number
+              - type: number
+              - type: number
+              type: array
+              maxItems: 3
+              minItems: 3
+            type: array
+          - type: 'null'
+          title: Covariance
+          description: '[m²] per predicted position, its 2×2 covariance as [σxx, σxy,
+            σyy] (a Gaussian about the position: the 50 % ellipse is where (p − x)ᵀ
+            Σ⁻¹ (p − x) ≤ 1.386, the 90 % one ≤ 4.605), fitted on the model''s training
+            scenes (the model card''s `spread`); null when the model states none'
         forces:
           anyOf:
           - additionalProperties:
@@ -1578,6 +1595,23 @@ components:
             minItems: 2
           type: array
           title: Trajectory
+        covariance:
+          anyOf:
+          - items:
+              prefixItems:
+              - type: number
+              - type: number
+              - type: number
+              type: array
+              maxItems: 3
+              minItems: 3
+            type: array
+          - type: 'null'
+          title: Covariance
+          description: '[m²] per predicted position, its 2×2 covariance as [σxx, σxy,
+            σyy] (a Gaussian about the position: the 50 % ellipse is where (p − x)ᵀ
+            Σ⁻¹ (p − x) ≤ 1.386, the 90 % one ≤ 4.605), fitted on the model''s training
+            scenes (the model card''s `spread`); null when the model states none'
         forces:
           additionalProperties:
             items:

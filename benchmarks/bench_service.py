@@ -9,7 +9,9 @@ most callers use (about 1 ms of its own per request), and with a minimal keep-al
 client (clients/load.py), which shows the server's own latency. /v1/batch throughput is
 measured one request at a time and with two in flight (a scorer with many scenes keeps the
 server's two cores busy: one request's parsing and answer overlap the other's engine call).
-Both shipped graphs (the network every 0.1 s, and once per 0.4 s), then constant velocity.
+Both shipped graphs (the network every 0.1 s, and once per 0.4 s), the first again with its
+card's ``spread`` removed (answers without covariances: what stating the spread costs), then
+constant velocity.
 
 Run: .venv/bin/python benchmarks/bench_service.py [--rate 50] [--seconds 20] [--json PATH]
 """
@@ -99,6 +101,20 @@ def start_server(args: list[str], port: int) -> subprocess.Popen:
             log.seek(0)
             raise RuntimeError(f"server {command} did not start:\n{log.read().decode()[-3000:]}")
         time.sleep(0.3)
+
+
+def model_without_spread(folder: Path) -> Path:
+    """A copy of the shipped graph (and its compiled buckets) in ``folder`` whose card has no
+    ``spread``: the same predictions, no covariances."""
+    import dataclasses
+    import shutil
+
+    for path in Path("models").glob("sfmgnet.*"):
+        if path.suffix in (".onnx", ".vmfb"):
+            shutil.copy(path, folder / path.name)
+    card = ModelCard.read(Path("models/sfmgnet.json"))
+    dataclasses.replace(card, spread=None).write(folder / "sfmgnet.json")
+    return folder / "sfmgnet.onnx"
 
 
 def walkers(t: float, n: int = N_AGENTS) -> list[dict[str, Any]]:
@@ -210,7 +226,9 @@ def main() -> None:
         serve_constant_velocity(args.serve_cv)
         return
     results: dict[str, Any] = {"rate_per_s": args.rate, "agents": N_AGENTS}
+    unspread = model_without_spread(Path(tempfile.mkdtemp(prefix="sfmgnet-no-spread-")))
     servers = (("sfmgnet", ["--model", "models/sfmgnet.onnx"], 8731),
+               ("sfmgnet without spread", ["--model", str(unspread)], 8734),
                ("sfmgnet-fast", ["--model", "models/sfmgnet-fast.onnx"], 8732),
                ("cv engine", [], 8733))
     for name, serve_args, port in servers:
@@ -242,6 +260,10 @@ def main() -> None:
     results["overhead_ratio_median"] = {
         name: results[name]["snapshot"]["median_ms"] / results["cv engine"]["snapshot"][
             "median_ms"] for name in ("sfmgnet", "sfmgnet-fast")}
+    results["spread_cost_ratio_median"] = (results["sfmgnet"]["snapshot"]["median_ms"]
+                                           / results["sfmgnet without spread"]["snapshot"][
+                                               "median_ms"])
+    print(f"stating the spread: snapshot median x{results['spread_cost_ratio_median']:.3f}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
 

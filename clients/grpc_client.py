@@ -132,13 +132,19 @@ def _forces(series: pb.ForceSeries) -> dict[str, list[tuple[float, float]]] | No
     return forces if any(forces.values()) else None
 
 
+def _covariances(messages: Iterable[pb.Covariance]) -> list[tuple[float, float, float]] | None:
+    return [(c.sxx, c.sxy, c.syy) for c in messages] or None
+
+
 def _agents(messages: Iterable[pb.AgentPrediction]) -> list[dict[str, Any]]:
     agents = []
     for agent in messages:
         body: dict[str, Any] = {
             "id": agent.id, "status": agent.status, "needs": agent.needs or None,
-            "trajectory": _xy(agent.trajectory) or None, "forces": _forces(agent.forces),
+            "trajectory": _xy(agent.trajectory) or None,
+            "covariance": _covariances(agent.covariance), "forces": _forces(agent.forces),
             "modes": [{"probability": m.probability, "trajectory": _xy(m.trajectory),
+                       "covariance": _covariances(m.covariance),
                        "forces": _forces(m.forces) or {}} for m in agent.modes] or None}
         if agent.HasField("goal"):
             body["goal"] = {"position": _xy([agent.goal.position])[0],
@@ -153,7 +159,7 @@ def _agents(messages: Iterable[pb.AgentPrediction]) -> list[dict[str, Any]]:
 
 def prediction_response(message: pb.Prediction) -> PredictionResponse:
     """A gRPC prediction as the REST client's model (proto3 cannot tell an empty list from an
-    absent one: an agent's empty trajectory, forces or modes read as absent)."""
+    absent one: an agent's empty trajectory, covariance, forces or modes read as absent)."""
     candidates = []
     for candidate in message.candidates:
         body: dict[str, Any] = {"agents": _agents(candidate.agents)}

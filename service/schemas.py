@@ -34,6 +34,14 @@ MAX_SPEED_MPS = 15.0
 AgentId = Annotated[str, Field(min_length=1, max_length=64)]
 #: A module's name: ``contract.MODULE_NAMES`` as a type.
 ModuleName = Literal[MODULE_NAMES]  # type: ignore[valid-type]
+#: One predicted position's covariance [m²]: σxx, σxy, σyy.
+Covariance = tuple[float, float, float]
+#: What a ``covariance`` list is, for its field descriptions.
+COVARIANCE_DESCRIPTION = (
+    "[m²] per predicted position, its 2×2 covariance as [σxx, σxy, σyy] (a Gaussian about "
+    "the position: the 50 % ellipse is where (p − x)ᵀ Σ⁻¹ (p − x) ≤ 1.386, the 90 % one ≤ "
+    "4.605), fitted on the model's training scenes (the model card's `spread`); null when "
+    "the model states none")
 
 
 class Strict(BaseModel):
@@ -271,6 +279,8 @@ class ModeOut(BaseModel):
     probability: float = Field(description="probability of this future; with the agent's "
                                            "other modes and `mode_remainder` they sum to 1")
     trajectory: list[Point]
+    covariance: list[Covariance] | None = Field(default=None,
+                                                description=COVARIANCE_DESCRIPTION)
     forces: dict[str, list[Point]] = Field(description="[m/s²] as the agent's `forces`")
 
 
@@ -280,6 +290,8 @@ class AgentPrediction(BaseModel):
         description="planned: the agent follows its plan (`trajectory` is the plan; no forces)")
     needs: str | None = Field(default=None, description="what a warming-up agent still needs")
     trajectory: list[Point] | None = None
+    covariance: list[Covariance] | None = Field(default=None,
+                                                description=COVARIANCE_DESCRIPTION)
     forces: dict[str, list[Point]] | None = Field(
         default=None,
         description=f"[m/s²] per predicted step, the accelerations at its start: "

@@ -36,10 +36,12 @@ class GoalAnswer:
 
 @dataclass(frozen=True, slots=True)
 class ModeAnswer:
-    """One of an agent's futures (:class:`~service.schemas.ModeOut`)."""
+    """One of an agent's futures (:class:`~service.schemas.ModeOut`): covariance (h, 3)
+    σxx, σxy, σyy [m²] per position, or None where the model states no spread."""
 
     probability: float
     trajectory: np.ndarray
+    covariance: np.ndarray | None
     forces: dict[str, np.ndarray]
 
 
@@ -51,6 +53,7 @@ class AgentAnswer:
     status: Status
     needs: str | None = None
     trajectory: np.ndarray | None = None
+    covariance: np.ndarray | None = None
     forces: dict[str, np.ndarray] | None = None
     goal: GoalAnswer | None = None
     modes: tuple[ModeAnswer, ...] | None = None

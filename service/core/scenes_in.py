@@ -200,7 +200,8 @@ def mode_scenes(scene: SceneInput, estimate: GoalEstimate, n_modes: int,
                                  estimate.hypotheses, estimate.mode_probabilities,
                                  GOAL_DISTANCE_M)
     modes = goal_modes(candidates, n_modes, calibration, estimate.ready)
-    return [dataclasses.replace(scene, goal=modes.goal_points[:, m]) for m in range(n_modes)], \
+    return [dataclasses.replace(scene, goal=modes.goal_points[:, m], mode_copy=True)
+            for m in range(n_modes)], \
         modes
 
 

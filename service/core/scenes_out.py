@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass, replace
+from itertools import repeat
 
 import numpy as np
 
@@ -53,9 +54,17 @@ def modes_out(found: SceneModes, row: int, horizon: int
     """The ``modes`` and ``mode_remainder`` of a scene's ready agent ``row``."""
     modes = tuple(ModeAnswer(float(found.modes.probabilities[row, m]),
                              prediction.positions[row, :horizon],
+                             None if prediction.covariance is None
+                             else np.ascontiguousarray(prediction.covariance[row, :horizon]),
                              forces_of(prediction.forces[row, :horizon]))
                   for m, prediction in enumerate(found.predictions))
     return modes, float(found.modes.remainder[row])
+
+
+def covariance_rows(prediction: ScenePrediction, horizon: int) -> np.ndarray:
+    """(A, h, 3) C-contiguous covariances of the first ``horizon`` steps (orjson writes
+    contiguous rows)."""
+    return np.ascontiguousarray(prediction.covariance[:, :horizon])  # type: ignore[index]
 
 
 def goals_out(estimate: GoalEstimate | None, n_tracks: int) -> list[GoalAnswer | None]:
@@ -101,7 +110,10 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
     if answered != ready:
         raise RuntimeError(f"the engine answered {answered} agents for {ready} ready tracks")
     rows: Iterator[tuple[np.ndarray, tuple[np.ndarray, ...] | None]] = iter(())
+    spreads: Iterator[np.ndarray | None] = iter(())
     if prediction is not None:
+        spreads = (iter(covariance_rows(prediction, horizon))
+                   if prediction.covariance is not None else repeat(None))
         # Row views of C-contiguous (A, h, 2) arrays, as orjson writes arrays; iterating an
         # array makes its row views in C (a 1000-agent batch: 1.5 ms less than indexing).
         positions = np.ascontiguousarray(prediction.positions[:, :horizon])
@@ -117,13 +129,14 @@ def agents_out(tracks: Sequence[Track], prediction: ScenePrediction | None, hori
             out.append(warming_up(track.id, len(track.times_s)))
             continue
         trajectory, agent_forces = next(rows)
+        covariance = next(spreads)
         if track.id in planned:  # its plan, as the rollout followed it
             out.append(AgentAnswer(track.id, "planned", trajectory=trajectory, goal=goal))
         else:
             modes, remainder = (modes_out(found_modes, row, horizon) if found_modes is not None
                                 else (None, None))
             out.append(AgentAnswer(
-                track.id, "predicted", trajectory=trajectory,
+                track.id, "predicted", trajectory=trajectory, covariance=covariance,
                 forces=None if agent_forces is None else dict(zip(PREDICTED_FORCES,
                                                                   agent_forces, strict=True)),
                 goal=goal,

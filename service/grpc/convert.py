@@ -144,6 +144,12 @@ def _points(rows: np.ndarray | None) -> list[pb.Point]:
     return [] if rows is None else [pb.Point(x=x, y=y) for x, y in rows.tolist()]
 
 
+def _covariances(rows: np.ndarray | None) -> list[pb.Covariance]:
+    """Covariances of (n, 3) rows σxx, σxy, σyy [m²]."""
+    return [] if rows is None else [pb.Covariance(sxx=a, sxy=b, syy=c)
+                                    for a, b, c in rows.tolist()]
+
+
 def _forces(forces: dict[str, np.ndarray] | None) -> pb.ForceSeries:
     return pb.ForceSeries(**{k: _points(v) for k, v in (forces or {}).items()})
 
@@ -182,13 +188,15 @@ def _agents_proto(agents: Sequence[AgentAnswer]) -> list[pb.AgentPrediction]:
     for agent in agents:
         message = pb.AgentPrediction(id=agent.id, status=agent.status, needs=agent.needs or "",
                                      trajectory=_points(agent.trajectory),
-                                     forces=_forces(agent.forces))
+                                     forces=_forces(agent.forces),
+                                     covariance=_covariances(agent.covariance))
         if agent.goal is not None:
             message.goal.CopyFrom(_goal(agent.goal))
         for mode in agent.modes or ():
             message.modes.append(pb.Mode(probability=mode.probability,
                                          trajectory=_points(mode.trajectory),
-                                         forces=_forces(mode.forces)))
+                                         forces=_forces(mode.forces),
+                                         covariance=_covariances(mode.covariance)))
         _optional(message, agent, ("ade_m", "fde_m", "mode_remainder", "min_ade_m",
                                    "min_fde_m"))
         out.append(message)

@@ -69,6 +69,24 @@ function arrow(from, vector, colour, metresPerUnit) {
   context.fill();
 }
 
+// The 90 % ellipse of a position's covariance [sxx, sxy, syy] (m²), as a polyline in metres:
+// radii sqrt(4.605 λ) along the covariance's eigenvectors.
+const ELLIPSE_RADIUS_SQ = 4.605;
+const ELLIPSE_STEPS = [3, 7, 11];  // 1.6 s, 3.2 s and 4.8 s ahead
+function ellipse(centre, [sxx, sxy, syy]) {
+  const mean = (sxx + syy) / 2, half = Math.hypot((sxx - syy) / 2, sxy);
+  const major = Math.sqrt(ELLIPSE_RADIUS_SQ * (mean + half));
+  const minor = Math.sqrt(ELLIPSE_RADIUS_SQ * Math.max(mean - half, 0));
+  const angle = 0.5 * Math.atan2(2 * sxy, sxx - syy);
+  const points = [];
+  for (let k = 0; k <= 32; k++) {
+    const t = 2 * Math.PI * k / 32, u = major * Math.cos(t), v = minor * Math.sin(t);
+    points.push([centre[0] + u * Math.cos(angle) - v * Math.sin(angle),
+                 centre[1] + u * Math.sin(angle) + v * Math.cos(angle)]);
+  }
+  return points;
+}
+
 function draw() {
   canvas.width = canvas.clientWidth;
   canvas.height = canvas.clientHeight;
@@ -87,6 +105,7 @@ function draw() {
     context.stroke();
   }
   const now = new Map(frame.observed.map(a => [a.id, a.position]));
+  let ellipses = 0;
   // Tracks: the positions the session received, up to the shown frame.
   const tracks = new Map();
   for (const f of frames.slice(Math.max(0, shown - 60), shown + 1))
@@ -101,6 +120,11 @@ function draw() {
     for (const mode of agent.modes || [])
       line([start, ...mode.trajectory], colour, 1.2, [], 0.15 + 0.85 * mode.probability);
     line([start, ...agent.trajectory], colour, agent.status === "planned" ? 4 : 2);
+    for (const k of ELLIPSE_STEPS) {
+      if (!agent.covariance || !agent.covariance[k]) continue;
+      line(ellipse(agent.trajectory[k], agent.covariance[k]), colour, 1, [2, 3], 0.8);
+      ellipses += 1;
+    }
     if (agent.goal) {
       const [gx, gy] = toScreen(agent.goal.position);
       context.strokeStyle = colour;
@@ -127,6 +151,7 @@ function draw() {
     for (const [name, colour] of FORCES) arrow(now.get(selected), chosen.forces[name][0], colour, metresPerUnit);
   }
   canvas.dataset.people = String(now.size);
+  canvas.dataset.ellipses = String(ellipses);
   canvas.dataset.frames = String(frames.length);
   document.getElementById("clock").textContent =
     `t = ${frame.prediction.timestamp.toFixed(1)} s (${shown + 1}/${frames.length})`;

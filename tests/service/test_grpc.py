@@ -33,11 +33,13 @@ def both() -> Iterator[tuple[str, str]]:
 
 
 def rest_trajectories(body: dict) -> list:
-    return [(a["id"], a["status"], a["trajectory"] or []) for a in body["agents"]]
+    return [(a["id"], a["status"], a["trajectory"] or [], a["covariance"] or [])
+            for a in body["agents"]]
 
 
 def grpc_trajectories(message) -> list:
-    return [(a.id, a.status, [[p.x, p.y] for p in a.trajectory]) for a in message.agents]
+    return [(a.id, a.status, [[p.x, p.y] for p in a.trajectory],
+             [[c.sxx, c.sxy, c.syy] for c in a.covariance]) for a in message.agents]
 
 
 def test_rest_and_grpc_give_identical_predictions(both, snapshot_body, predict_body):
@@ -63,12 +65,13 @@ def test_rest_and_grpc_give_identical_predictions(both, snapshot_body, predict_b
 
 
 def rest_modes(body: dict) -> list:
-    return [[(round(m["probability"], 12), m["trajectory"]) for m in a["modes"] or []]
-            for a in body["agents"]]
+    return [[(round(m["probability"], 12), m["trajectory"], m["covariance"])
+             for m in a["modes"] or []] for a in body["agents"]]
 
 
 def grpc_modes(message) -> list:
-    return [[(round(m.probability, 12), [[p.x, p.y] for p in m.trajectory]) for m in a.modes]
+    return [[(round(m.probability, 12), [[p.x, p.y] for p in m.trajectory],
+              [[c.sxx, c.sxy, c.syy] for c in m.covariance]) for m in a.modes]
             for a in message.agents]
 
 
@@ -79,6 +82,9 @@ def test_modes_are_the_same_over_rest_and_grpc_on_a_real_server(both, snapshot_b
     rest = [httpx.post(f"{url}/v1/sessions/rest-modes/snapshots", json=s, timeout=30).json()
             for s in snapshots]
     assert any(a["modes"] for a in rest[-1]["agents"])
+    # Every mode of every predicted agent states its spread, one covariance per position.
+    assert all(len(m["covariance"]) == len(m["trajectory"])
+               for a in rest[-1]["agents"] for m in a["modes"] or [])
     with GrpcPredictorClient(target) as client:
         streamed = [r.prediction for r in client.stream_session("grpc-modes", snapshots)]
         assert [grpc_modes(p) for p in streamed] == [rest_modes(b) for b in rest]

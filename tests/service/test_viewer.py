@@ -39,6 +39,10 @@ def test_the_page_draws_a_live_session_and_the_selected_persons_forces(server, b
     canvas = browser.find_element(By.ID, "scene")
     wait.until(lambda d: canvas.get_attribute("data-frames") == "4")
     assert canvas.get_attribute("data-people") == str(people)
+    # Each predicted person's 90 % ellipses at 1.6, 3.2 and 4.8 s, from the answer's spread.
+    predicted_now = [a for a in answers[-1]["agents"] if a["status"] == "predicted"]
+    assert predicted_now and all(a["covariance"] for a in predicted_now)
+    assert canvas.get_attribute("data-ellipses") == str(3 * len(predicted_now))
     # Another session's snapshots never reach this page.
     small = dict(moved(snapshot_body, dt=2.0, dx=2.0), agents=snapshot_body["agents"][:2],
                  groups=[])

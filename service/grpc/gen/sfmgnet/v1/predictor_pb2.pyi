@@ -200,18 +200,30 @@ class Goal(_message.Message):
     probability: float
     def __init__(self, position: _Optional[_Union[Point, _Mapping]] = ..., direction: _Optional[_Union[Point, _Mapping]] = ..., probability: _Optional[float] = ...) -> None: ...
 
+class Covariance(_message.Message):
+    __slots__ = ("sxx", "sxy", "syy")
+    SXX_FIELD_NUMBER: _ClassVar[int]
+    SXY_FIELD_NUMBER: _ClassVar[int]
+    SYY_FIELD_NUMBER: _ClassVar[int]
+    sxx: float
+    sxy: float
+    syy: float
+    def __init__(self, sxx: _Optional[float] = ..., sxy: _Optional[float] = ..., syy: _Optional[float] = ...) -> None: ...
+
 class Mode(_message.Message):
-    __slots__ = ("probability", "trajectory", "forces")
+    __slots__ = ("probability", "trajectory", "forces", "covariance")
     PROBABILITY_FIELD_NUMBER: _ClassVar[int]
     TRAJECTORY_FIELD_NUMBER: _ClassVar[int]
     FORCES_FIELD_NUMBER: _ClassVar[int]
+    COVARIANCE_FIELD_NUMBER: _ClassVar[int]
     probability: float
     trajectory: _containers.RepeatedCompositeFieldContainer[Point]
     forces: ForceSeries
-    def __init__(self, probability: _Optional[float] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ...) -> None: ...
+    covariance: _containers.RepeatedCompositeFieldContainer[Covariance]
+    def __init__(self, probability: _Optional[float] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., covariance: _Optional[_Iterable[_Union[Covariance, _Mapping]]] = ...) -> None: ...
 
 class AgentPrediction(_message.Message):
-    __slots__ = ("id", "status", "needs", "trajectory", "forces", "goal", "ade_m", "fde_m", "modes", "mode_remainder", "min_ade_m", "min_fde_m")
+    __slots__ = ("id", "status", "needs", "trajectory", "forces", "goal", "ade_m", "fde_m", "modes", "mode_remainder", "min_ade_m", "min_fde_m", "covariance")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     NEEDS_FIELD_NUMBER: _ClassVar[int]
@@ -224,6 +236,7 @@ class AgentPrediction(_message.Message):
     MODE_REMAINDER_FIELD_NUMBER: _ClassVar[int]
     MIN_ADE_M_FIELD_NUMBER: _ClassVar[int]
     MIN_FDE_M_FIELD_NUMBER: _ClassVar[int]
+    COVARIANCE_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: str
     needs: str
@@ -236,7 +249,8 @@ class AgentPrediction(_message.Message):
     mode_remainder: float
     min_ade_m: float
     min_fde_m: float
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., needs: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., ade_m: _Optional[float] = ..., fde_m: _Optional[float] = ..., modes: _Optional[_Iterable[_Union[Mode, _Mapping]]] = ..., mode_remainder: _Optional[float] = ..., min_ade_m: _Optional[float] = ..., min_fde_m: _Optional[float] = ...) -> None: ...
+    covariance: _containers.RepeatedCompositeFieldContainer[Covariance]
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., needs: _Optional[str] = ..., trajectory: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., forces: _Optional[_Union[ForceSeries, _Mapping]] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., ade_m: _Optional[float] = ..., fde_m: _Optional[float] = ..., modes: _Optional[_Iterable[_Union[Mode, _Mapping]]] = ..., mode_remainder: _Optional[float] = ..., min_ade_m: _Optional[float] = ..., min_fde_m: _Optional[float] = ..., covariance: _Optional[_Iterable[_Union[Covariance, _Mapping]]] = ...) -> None: ...
 
 class ModelInfo(_message.Message):
     __slots__ = ("name", "version", "sha256")
