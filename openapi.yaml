@@ -1565,9 +1565,9 @@ components:
           minItems: 1
           title: History
           description: '[[t, x, y], ...], t [s] increasing, positions [m]. Of a longer
-            history the most recent 36 points are used (as many as a session keeps
-            of a track); more than the service''s max_history_points (GET /v1/model)
-            is refused'
+            history the most recent 72 points are used (as many as a session keeps
+            of a track: 3.6 s at 20 Hz); more than the service''s max_history_points
+            (GET /v1/model) is refused'
       additionalProperties: false
       type: object
       required:

@@ -207,7 +207,8 @@ class HistoryAgent(Strict):
     history: list[tuple[Timestamp, Coordinate, Coordinate]] = Field(
         min_length=1, description=(
             "[[t, x, y], ...], t [s] increasing, positions [m]. Of a longer history the most "
-            "recent 36 points are used (as many as a session keeps of a track); more than the "
+            "recent 72 points are used (as many as a session keeps of a track: 3.6 s at "
+            "20 Hz); more than the "
             "service's max_history_points (GET /v1/model) is refused"))
 
     @model_validator(mode="after")

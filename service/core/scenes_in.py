@@ -32,11 +32,13 @@ from sfmgnet.plans import full_horizon_plan
 from sfmgnet.tracks import MIN_OBSERVATIONS, heading_directions, resample_windows
 
 #: Observations of a track a scene is built from, its most recent: enough for the default
-#: model's 2.8 s window (29 positions at 0.1 s) at any rate down to 0.1 s between
-#: observations, with a margin for jitter. A session keeps as many per track; a stateless
-#: request's longer histories are trimmed to them, so the goal estimate's work per track is
-#: bounded too.
-HISTORY_LIMIT = 36
+#: model's 2.8 s window (29 positions at 0.1 s) at any rate down to 0.05 s between
+#: observations (a 20 Hz tracker: 57 of them span 2.8 s), with a margin for jitter. With
+#: fewer, a 20 Hz track's window would reach back only 1.75 s and be extrapolated before
+#: that (its prediction moved by up to 1.8 m, tests/service/test_input_rate.py). A session
+#: keeps as many per track; a stateless request's longer histories are trimmed to them, so
+#: the goal estimate's work per track is bounded too.
+HISTORY_LIMIT = 72
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ def goal_estimates(scenes: Sequence[tuple[Sequence[Track], Sequence[Sequence[flo
     further: their tracks advance observation by observation instead of time by time (the
     k-th observation of every track in one update, each at its own time), so a scene whose
     walkers were each seen at their own jittered times costs one update per history point,
-    not one per distinct time (512 such tracks of 36 points: 36 updates instead of 18,000).
+    not one per distinct time (512 such tracks of 72 points: 72 updates instead of 36,000).
     Tracks do not interact in the filter, so each gets what it would get time by time.
 
     Args:
