@@ -104,21 +104,24 @@ loso-modes: $(STAMP)
 			--predictors cv,cv3,sfmgnet --modes 5 --json runs/loso-modes/$$scene.json || exit 1; \
 	done
 
-# Stated spreads, leave one scene out (after `make loso`): each fold's model's covariances
-# fitted on its own training scenes (`sfmgnet calibrate-spread`, with the cv-spread
-# baseline's slope), then NLL and ellipse coverage on the scene it never saw, and the
-# reliability figure (about 30 min on 2 cores, two folds at once).
+# Stated spreads and several futures, leave one scene out (after `make loso`): each fold's
+# model's mode probabilities and covariances fitted on its own training scenes
+# (`sfmgnet calibrate-modes`, then `sfmgnet calibrate-spread`, which fits the modes' variance
+# scale and the cv-spread baseline's slope too), then NLL, ellipse coverage and 5 futures on
+# the scene it never saw, and the reliability figure (about 40 min on 2 cores, two folds at
+# once).
 loso-uncertainty: $(STAMP)
 	mkdir -p runs/loso-uncertainty
 	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
-		( $(BIN)/sfmgnet calibrate-spread --model runs/loso/$$scene/seed0/sfmgnet.pt && \
+		( $(BIN)/sfmgnet calibrate-modes --model runs/loso/$$scene/seed0/sfmgnet.pt && \
+		  $(BIN)/sfmgnet calibrate-spread --model runs/loso/$$scene/seed0/sfmgnet.pt && \
 		  $(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
-			--predictors cv,cv3,cv-spread,sfmgnet \
+			--predictors cv,cv3,cv-spread,sfmgnet --modes 5 \
 			--json runs/loso-uncertainty/$$scene.json \
 			> runs/loso-uncertainty/$$scene.txt 2>&1 ) & \
 		if [ $$scene = $(firstword $(subst $(comma), ,$(REAL_SCENES))) ]; then :; else wait; fi; \
 	done; wait
-	cat runs/loso-uncertainty/*.txt | grep -A 5 "^NLL"
+	cat runs/loso-uncertainty/*.txt | grep -A 5 "^NLL\|^minADE"
 	$(BIN)/sfmgnet plot-calibration runs/loso-uncertainty/*.json --out runs/loso-uncertainty/calibration.png
 
 # Trajnet++'s Col-I / Col-II beside ADE/FDE, leave one scene out (after `make loso`; ~4 min).

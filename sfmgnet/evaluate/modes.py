@@ -166,9 +166,7 @@ class ModeScores:
     @property
     def calibration_gap(self) -> float:
         """Largest |mean probability − frequency of best| over the judged bins (nan: none)."""
-        gaps = [abs(b["probability"] - b["frequency"]) for b in self.calibration
-                if b["pairs"] >= MIN_CALIBRATION_PAIRS]
-        return max(gaps) if gaps else float("nan")
+        return largest_calibration_gap(self.calibration)
 
     def as_dict(self) -> dict[str, Any]:
         return {"min_ade": self.min_ade, "min_fde": self.min_fde, "nll": self.nll,
@@ -193,24 +191,38 @@ def score_modes(prediction: ModePrediction, windows: WindowBatch, spread_mps: fl
     if prediction.covariance is not None and len(futures):
         stated = gaussian_log_density(futures - truth, prediction.covariance[target]).sum(-1)
         spread_nll = float(-mixture_log_density(weight, stated).mean() / HORIZON_STEPS)
-    best = ade.argmin(axis=1)
-    is_best = np.zeros_like(weight, bool)
-    is_best[np.arange(len(best)), best] = True
-    calibration = []
-    # Tenths, a probability on an edge in the bin above it (1e-9: 0.3 is 0.29999… in binary).
-    bin_of = np.clip(np.floor(weight * 10 + 1e-9).astype(int), 0, 9)
-    for b in range(10):
-        members = bin_of == b
-        if members.any():
-            calibration.append({"low": b / 10, "high": (b + 1) / 10,
-                                "pairs": int(members.sum()),
-                                "probability": float(weight[members].mean()),
-                                "frequency": float(is_best[members].mean())})
+    calibration = calibration_bins(weight, ade)
     n = len(futures)
     return ModeScores(float(ade.min(1).mean()) if n else float("nan"),
                       float(fde.min(1).mean()) if n else float("nan"),
                       float(-log_mixture.mean() / HORIZON_STEPS) if n else float("nan"), n,
                       calibration, spread_nll)
+
+
+def calibration_bins(weight: np.ndarray, ade: np.ndarray) -> list[dict[str, float]]:
+    """The reliability bins of modes with probabilities ``weight`` (N, M), renormalised over
+    the M, and ADEs ``ade`` (N, M) [m]: by probability in tenths, each bin's pairs, mean
+    probability and how often its modes were their target's best."""
+    is_best = np.zeros_like(weight, bool)
+    is_best[np.arange(len(ade)), ade.argmin(axis=1)] = True
+    bins = []
+    # Tenths, a probability on an edge in the bin above it (1e-9: 0.3 is 0.29999… in binary).
+    bin_of = np.clip(np.floor(weight * 10 + 1e-9).astype(int), 0, 9)
+    for b in range(10):
+        members = bin_of == b
+        if members.any():
+            bins.append({"low": b / 10, "high": (b + 1) / 10, "pairs": int(members.sum()),
+                         "probability": float(weight[members].mean()),
+                         "frequency": float(is_best[members].mean())})
+    return bins
+
+
+def largest_calibration_gap(bins: Sequence[Mapping[str, float]]) -> float:
+    """Largest |mean probability − frequency of best| over the bins with at least
+    ``MIN_CALIBRATION_PAIRS`` pairs (nan: none)."""
+    gaps = [abs(b["probability"] - b["frequency"]) for b in bins
+            if b["pairs"] >= MIN_CALIBRATION_PAIRS]
+    return max(gaps) if gaps else float("nan")
 
 
 def mixture_log_density(weight: np.ndarray, log_density: np.ndarray) -> np.ndarray:

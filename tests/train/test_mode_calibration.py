@@ -48,7 +48,7 @@ def test_the_uniform_weight_is_what_scenes_that_differ_need_and_none_when_they_a
     alike, _ = choose_uniform_weight([drawn(sharp, 20_000, 1), drawn(sharp, 20_000, 2)])
     apart, scores = choose_uniform_weight([drawn(sharp, 20_000, 3), drawn(flat, 20_000, 4)])
     assert alike <= 0.05 < apart
-    assert scores[apart] < scores[0.0]
+    assert scores[apart]["largest_gap"] < scores[0.0]["largest_gap"]
     mixed = ModeCalibration(sharp.rank_logits, sharp.log_mu_weight, apart)
     ranked = -np.sort(-np.random.default_rng(5).dirichlet(np.ones(5), 100), axis=1)
     ranked[:, -1] = 0.0  # a padding hypothesis stays impossible
