@@ -70,3 +70,32 @@ def with_flags(message: str, flags: dict[str, str]) -> str:
         if message.startswith(parameter + ":"):
             return flag + message[len(parameter):]
     return message
+
+
+def add_calibration_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """--model, --scenes, --data-root and --cards of a command that fits ``what`` of a model on
+    its training scenes (calibrate-modes, calibrate-spread)."""
+    parser.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
+                        help="SFMGNet weights")
+    parser.add_argument("--scenes", type=name_list, default=None,
+                        help="real scenes to fit on (default: the model's training scenes)")
+    parser.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
+    parser.add_argument("--cards", type=lambda t: [Path(p) for p in name_list(t)],
+                        default=None, help="comma-separated model cards (.json beside an "
+                        f".onnx exported from --model) to write {what} into")
+
+
+def write_into_cards(card_paths: list[Path] | None, **fields: object) -> None:
+    """Put ``fields`` into exported graphs' cards (what `sfmgnet export` writes from the files
+    beside the weights), without exporting the graphs again; prints each one updated."""
+    import dataclasses
+
+    from sfmgnet.model_card import ModelCard, ModelCardError
+
+    for card_path in card_paths or []:
+        try:
+            card = ModelCard.read(card_path)
+        except ModelCardError as error:
+            raise CommandError(f"--cards: {error}") from error
+        dataclasses.replace(card, **fields).write(card_path)  # type: ignore[arg-type]
+        print(f"updated {card_path}")

@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import argparse
 import logging
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sfmgnet.cli.common import DATA_ROOT_HELP, CommandError, data_root_of, name_list
+from sfmgnet.cli.common import (
+    CommandError,
+    add_calibration_arguments,
+    data_root_of,
+    write_into_cards,
+)
 
 if TYPE_CHECKING:
-    from sfmgnet.goals.modes import ModeCalibration
+    pass
 
 logger = logging.getLogger("sfmgnet")
 
@@ -95,27 +99,11 @@ def cmd_calibrate_modes(args: argparse.Namespace) -> None:
         NetworkModes(predictor, ModeCalibration.uncalibrated(n_hyp)), scenes)
     out = modes_path_for(args.model)
     save_mode_calibration(out, calibration, names, report)
-    for card_path in args.cards or []:
-        update_card(card_path, calibration)
-        print(f"updated {card_path}")
+    write_into_cards(args.cards, mode_calibration=calibration)
     print(f"rank logits {[round(v, 3) for v in calibration.rank_logits]}, "
           f"log μ weight {calibration.log_mu_weight:.3f}, uniform weight "
           f"{calibration.uniform_weight:.2f} (fitted on {', '.join(names)})")
     print(f"wrote {out}")
-
-
-def update_card(card_path: Path, calibration: ModeCalibration) -> None:
-    """Put the calibration into an exported graph's card (what `sfmgnet export` writes from
-    <model>.modes.json), without exporting the graph again."""
-    import dataclasses
-
-    from sfmgnet.model_card import ModelCard, ModelCardError
-
-    try:
-        card = ModelCard.read(card_path)
-    except ModelCardError as error:
-        raise CommandError(f"--cards: {error}") from error
-    dataclasses.replace(card, mode_calibration=calibration).write(card_path)
 
 
 def register(commands: Any) -> None:
@@ -127,12 +115,5 @@ def register(commands: Any) -> None:
                     "<model>.modes.json, which `sfmgnet export` puts in the card.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    calibrate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
-                           help="SFMGNet weights")
-    calibrate.add_argument("--scenes", type=name_list, default=None,
-                           help="real scenes to fit on (default: the model's training scenes)")
-    calibrate.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
-    calibrate.add_argument("--cards", type=lambda t: [Path(p) for p in name_list(t)],
-                           default=None, help="comma-separated model cards (.json beside an "
-                           ".onnx exported from --model) to write the calibration into")
+    add_calibration_arguments(calibrate, "the calibration")
     calibrate.set_defaults(handler=cmd_calibrate_modes)

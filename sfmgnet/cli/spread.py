@@ -9,7 +9,12 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from sfmgnet.cli.common import DATA_ROOT_HELP, CommandError, data_root_of, name_list
+from sfmgnet.cli.common import (
+    CommandError,
+    add_calibration_arguments,
+    data_root_of,
+    write_into_cards,
+)
 
 logger = logging.getLogger("sfmgnet")
 
@@ -22,14 +27,13 @@ MODE_FIT_WINDOWS = 1500
 
 def cmd_calibrate_spread(args: argparse.Namespace) -> None:
     """Fit the spread of ``--model`` on its training scenes; writes <model>.spread.json."""
-    import numpy as np
-
     from sfmgnet.data import SceneUnavailableError, load_scene
     from sfmgnet.evaluate.modes import NetworkModes, load_mode_calibration, modes_path_for
     from sfmgnet.evaluate.network_predictor import network_inputs
     from sfmgnet.evaluate.registry import PredictorError, build_predictors
     from sfmgnet.evaluate.windows import scene_windows
     from sfmgnet.nn.weights import training_scenes
+    from sfmgnet.train.mode_calibration import subsampled
     from sfmgnet.train.spread_calibration import (
         calibrate_spread,
         choose_mode_scale,
@@ -63,11 +67,11 @@ def cmd_calibrate_spread(args: argparse.Namespace) -> None:
     if modes_file.is_file():
         modes = NetworkModes(predictor, load_mode_calibration(modes_file))
         per_scene = []
-        for name, windows in scenes.items():
-            stride = -(-windows.n_windows // MODE_FIT_WINDOWS)
-            some = windows.select(np.arange(0, windows.n_scenes, stride))
-            per_scene.append((inputs[name]["window"][::stride],
-                              modes.predict_modes(some, CALIBRATION_MODES), some))
+        for windows in scenes.values():
+            some = subsampled(windows, MODE_FIT_WINDOWS)
+            window = network_inputs(some, predictor.goal_config, predictor.goal_source,
+                                    predictor.ablation, predictor.window_steps)["window"]
+            per_scene.append((window, modes.predict_modes(some, CALIBRATION_MODES), some))
         calibration, scores = choose_mode_scale(calibration, per_scene)
         report["mode_scale_mixture_nll"] = {f"{k:g}": v for k, v in scores.items()}
     else:
@@ -75,26 +79,10 @@ def cmd_calibrate_spread(args: argparse.Namespace) -> None:
                        "`sfmgnet calibrate-modes` first)", args.model)
     out = spread_path_for(args.model)
     save_spread_calibration(out, calibration, report)
-    for card_path in args.cards or []:
-        update_card(card_path, calibration)
-        print(f"updated {card_path}")
+    write_into_cards(args.cards, spread=calibration)
     print(f"cv-spread σ_t = {calibration.cv_spread_mps:.3f} m/s × t, mode variance scale "
           f"{calibration.mode_variance_scale:g} (fitted on {', '.join(names)})")
     print(f"wrote {out}")
-
-
-def update_card(card_path: Path, calibration: Any) -> None:
-    """Put the spread into an exported graph's card (what `sfmgnet export` writes from
-    <model>.spread.json), without exporting the graph again."""
-    import dataclasses
-
-    from sfmgnet.model_card import ModelCard, ModelCardError
-
-    try:
-        card = ModelCard.read(card_path)
-    except ModelCardError as error:
-        raise CommandError(f"--cards: {error}") from error
-    dataclasses.replace(card, spread=calibration).write(card_path)
 
 
 def cmd_plot_calibration(args: argparse.Namespace) -> None:
@@ -130,14 +118,7 @@ def register(commands: Any) -> None:
                     "<model>.spread.json, which `sfmgnet export` puts in the card.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    calibrate.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"),
-                           help="SFMGNet weights")
-    calibrate.add_argument("--scenes", type=name_list, default=None,
-                           help="real scenes to fit on (default: the model's training scenes)")
-    calibrate.add_argument("--data-root", type=Path, default=None, help=DATA_ROOT_HELP)
-    calibrate.add_argument("--cards", type=lambda t: [Path(p) for p in name_list(t)],
-                           default=None, help="comma-separated model cards (.json beside an "
-                           ".onnx exported from --model) to write the spread into")
+    add_calibration_arguments(calibrate, "the spread")
     calibrate.set_defaults(handler=cmd_calibrate_spread)
 
     plot = commands.add_parser(
