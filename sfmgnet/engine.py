@@ -344,19 +344,30 @@ class Engine:
                               self.parallel_calls if parallel else 1, self.max_batch_agents)
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
-            return self.run_padded(_padded([scenes[i] for i in chunk], module_mask))
+            batch = _padded([scenes[i] for i in chunk], module_mask)
+            positions, velocities, forces = self.run_padded(batch)
+            return positions, velocities, forces, self._chunk_covariance(
+                batch["window"], positions, [scenes[i].mode_copy for i in chunk])
 
         outputs = self._map_calls(run, chunks, parallel)
         results: list[ScenePrediction | None] = [None] * len(scenes)
-        for chunk, (positions, velocities, forces) in zip(chunks, outputs, strict=True):
+        for chunk, (positions, velocities, forces, covariance) in zip(chunks, outputs,
+                                                                      strict=True):
             for j, i in enumerate(chunk):
                 k = scenes[i].n_agents
-                covariance = (None if self.spread is None else position_covariance(
-                    self.spread, np.asarray(scenes[i].window), positions[j, :k],
-                    self.spread.mode_variance_scale if scenes[i].mode_copy else 1.0))
                 results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k],
-                                             covariance)
+                                             None if covariance is None else covariance[j, :k])
         return results  # type: ignore[return-value]
+
+    def _chunk_covariance(self, window: np.ndarray, positions: np.ndarray,
+                          mode_copy: Sequence[bool]) -> np.ndarray | None:
+        """(S, A, 12, 3) covariances of one padded call's positions, in one call of
+        sfmgnet.uncertainty (a mode copy's scaled by the card's mode_variance_scale); None
+        where the card has no spread."""
+        if self.spread is None:
+            return None
+        scale = np.where(np.asarray(mode_copy), self.spread.mode_variance_scale, 1.0)
+        return position_covariance(self.spread, window, positions, scale[:, None, None])
 
     def describe(self) -> dict[str, Any]:
         """The model card with what this process loaded."""

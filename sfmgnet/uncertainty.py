@@ -154,13 +154,15 @@ def axis_variances(calibration: SpreadCalibration, features: np.ndarray, steps: 
 
 
 def position_covariance(calibration: SpreadCalibration, window: np.ndarray,
-                        positions: np.ndarray, variance_scale: float = 1.0) -> np.ndarray:
+                        positions: np.ndarray, variance_scale: float | np.ndarray = 1.0
+                        ) -> np.ndarray:
     """(..., h, 3) σxx, σxy, σyy [m²] of each predicted position.
 
     Args:
         window: (..., n ≥ 29, 2) the observed positions at 0.1 s the prediction started from;
         positions: (..., h, 2) the prediction (h ≤ 12 steps of 0.4 s) [m];
-        variance_scale: times every variance (a mode's ``mode_variance_scale``).
+        variance_scale: times every variance (a mode's ``mode_variance_scale``), or an
+            array that broadcasts against (..., h) (one per scene of a batch).
     """
     steps = positions.shape[-2]
     along, across = axis_variances(calibration, spread_features(window, positions), steps)

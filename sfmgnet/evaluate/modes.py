@@ -32,7 +32,7 @@ from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.predictors import Prediction, observed_displacements
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.goals.modes import ModeCalibration, ModeCandidates, goal_modes, mode_candidates
-from sfmgnet.uncertainty import gaussian_log_density, position_covariance
+from sfmgnet.uncertainty import SpreadCalibration, gaussian_log_density, position_covariance
 
 #: Calibration bins with fewer (probability, best) pairs are not judged.
 MIN_CALIBRATION_PAIRS = 100
@@ -68,6 +68,9 @@ class InputsPredictor(Protocol):
 
     @property
     def window_steps(self) -> int: ...
+
+    @property
+    def spread(self) -> SpreadCalibration | None: ...
 
     def run_inputs(self, inputs: dict[str, np.ndarray]) -> Prediction: ...
 
@@ -111,8 +114,7 @@ class NetworkModes:
         modes = goal_modes(candidates, n_modes, self.calibration)
         shape = windows.agent_mask.shape
         positions = self.rollouts(inputs, modes.goal_points)
-        spread = getattr(self.predictor, "spread", None) or getattr(
-            getattr(self.predictor, "engine", None), "spread", None)
+        spread = self.predictor.spread
         covariance = None if spread is None else position_covariance(
             spread, np.broadcast_to(inputs["window"][:, :, None], (
                 *positions.shape[:3], *inputs["window"].shape[2:])), positions,

@@ -104,6 +104,11 @@ class SFMGNetONNXPredictor:
     def window_steps(self) -> int:
         return self.engine.window_steps
 
+    @property
+    def spread(self) -> SpreadCalibration | None:
+        """The card's spread calibration (None: the graph states none)."""
+        return self.engine.spread
+
     def predict(self, windows: WindowBatch) -> Prediction:
         return self.run_inputs(network_inputs(windows, self.goal_config, self.goal_source,
                                               self.ablation, self.engine.window_steps))
@@ -112,7 +117,7 @@ class SFMGNetONNXPredictor:
         """The rollout of graph-format inputs (:func:`network_inputs`)."""
         positions, _, forces = self.engine.run_many_padded(inputs)
         return Prediction(positions, forces,
-                          covariance_of(self.engine.spread, inputs["window"], positions))
+                          covariance_of(self.spread, inputs["window"], positions))
 
 
 def covariance_of(spread: SpreadCalibration | None, window: np.ndarray, positions: np.ndarray
