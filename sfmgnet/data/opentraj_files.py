@@ -87,8 +87,60 @@ def read_tracks(path: Path, track_format: TrackFormat = "obsmat",
     """
     quirks = _Quirks(path)
     columns = 8 if track_format == "obsmat" else 4
+    lines = _read_text(path, quirks)
+    rows = _well_formed_rows(lines, columns, track_format)
+    if rows is None:
+        rows = _usable_rows(lines, columns, track_format, quirks)
+    if len(rows) == 0:
+        quirks.add("no usable rows")
+        notes = quirks.report()
+        empty = Tracks(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2)), 1, step_s)
+        return empty, notes
+    table = np.asarray(rows, dtype=np.float64)
+    frame = table[:, 0].astype(np.int64)
+    agent_id = table[:, 1].astype(np.int64)
+    position = table[:, 2:4]
+    _, first = np.unique(np.stack([frame, agent_id], 1), axis=0, return_index=True)
+    if len(first) < len(frame):
+        quirks.add("duplicate (frame, id) rows, first kept", count=len(frame) - len(first))
+        keep = np.sort(first)
+        frame, agent_id, position = frame[keep], agent_id[keep], position[keep]
+    stride = _infer_stride(frame, agent_id)
+    # Frame numbers need not share one grid across agents (seq_eth's offsets shift between
+    # stretches of the recording); within one agent every gap must be whole steps.
+    by_agent = np.lexsort((frame, agent_id))
+    gaps = np.diff(frame[by_agent])[np.diff(agent_id[by_agent]) == 0]
+    if (off_grid := int((gaps % stride != 0).sum())):
+        quirks.add(f"gap between an agent's frames not a multiple of the stride {stride}",
+                   count=off_grid)
+    order = np.lexsort((agent_id, frame))
+    tracks = Tracks(frame[order], agent_id[order], position[order], stride, step_s)
+    return tracks, quirks.report()
+
+
+def _well_formed_rows(lines: list[str], columns: int, track_format: TrackFormat
+                      ) -> np.ndarray | None:
+    """(N, 4) ``frame id x y`` of a file whose every line is a row of ``columns`` finite numbers
+    with whole frames and ids, parsed at once; None if any line is not (blank, ragged,
+    non-numeric, ...): :func:`_usable_rows` then reads it line by line and says why."""
+    fields = [line.split() for line in lines]
+    if not fields or any(len(f) != columns for f in fields):
+        return None
+    try:
+        table = np.array(fields, dtype=np.float64)
+    except ValueError:
+        return None
+    table = table[:, [0, 1, 2, 4 if track_format == "obsmat" else 3]]
+    if not np.isfinite(table).all() or (table[:, :2] != np.round(table[:, :2])).any():
+        return None
+    return table
+
+
+def _usable_rows(lines: list[str], columns: int, track_format: TrackFormat, quirks: _Quirks
+                 ) -> list[tuple[float, float, float, float]]:
+    """``frame id x y`` of every usable line, each kind of unusable one noted in ``quirks``."""
     rows: list[tuple[float, float, float, float]] = []
-    for number, line in enumerate(_read_text(path, quirks), start=1):
+    for number, line in enumerate(lines, start=1):
         fields = line.split()
         if not fields:
             quirks.add("blank line", f"line {number}")
@@ -110,31 +162,7 @@ def read_tracks(path: Path, track_format: TrackFormat = "obsmat",
             quirks.add("non-integer frame or id", f"line {number}")
             continue
         rows.append((frame, agent, x, y))
-    if not rows:
-        quirks.add("no usable rows")
-        notes = quirks.report()
-        empty = Tracks(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2)), 1, step_s)
-        return empty, notes
-    table = np.array(rows)
-    frame = table[:, 0].astype(np.int64)
-    agent_id = table[:, 1].astype(np.int64)
-    position = table[:, 2:4]
-    _, first = np.unique(np.stack([frame, agent_id], 1), axis=0, return_index=True)
-    if len(first) < len(frame):
-        quirks.add("duplicate (frame, id) rows, first kept", count=len(frame) - len(first))
-        keep = np.sort(first)
-        frame, agent_id, position = frame[keep], agent_id[keep], position[keep]
-    stride = _infer_stride(frame, agent_id)
-    # Frame numbers need not share one grid across agents (seq_eth's offsets shift between
-    # stretches of the recording); within one agent every gap must be whole steps.
-    by_agent = np.lexsort((frame, agent_id))
-    gaps = np.diff(frame[by_agent])[np.diff(agent_id[by_agent]) == 0]
-    if (off_grid := int((gaps % stride != 0).sum())):
-        quirks.add(f"gap between an agent's frames not a multiple of the stride {stride}",
-                   count=off_grid)
-    order = np.lexsort((agent_id, frame))
-    tracks = Tracks(frame[order], agent_id[order], position[order], stride, step_s)
-    return tracks, quirks.report()
+    return rows
 
 
 def read_groups(path: Path, known_ids: set[int]) -> tuple[tuple[tuple[int, ...], ...],

@@ -60,25 +60,59 @@ def mode_displacement_errors(futures: np.ndarray, truth: np.ndarray
 def near_collisions(positions: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Whether any two valid pedestrians of a scene are closer than ``NEAR_COLLISION_M``.
 
+    Only the pairs whose valid positions' bounding boxes come within the threshold of each
+    other can be closer than it at some step; they alone are measured, step by step (a
+    75-agent scene has 2,775 pairs, of which a few dozen are candidates).
+
     Args:
         positions: (S, A, T, 2) [m]; valid: (S, A, T) bool.
 
     Returns:
         (S, T) bool.
     """
-    n_agents, n_steps = positions.shape[1], positions.shape[2]
-    not_self = ~np.eye(n_agents, dtype=bool)[None]
-    hits = np.zeros((positions.shape[0], n_steps), bool)
-    # One step at a time keeps the pair array at (S, A, A) instead of (S, A, A, T, 2).
-    for step in range(n_steps):
-        # Centre each scene first so |a − b|² = |a|² + |b|² − 2 a·b loses no precision at the
-        # 1 cm² scale of the threshold (coordinates are tens of metres).
-        p = positions[:, :, step] - positions[:, :1, step]
-        norm_sq = (p**2).sum(-1)
-        gap_sq = norm_sq[:, :, None] + norm_sq[:, None, :] - 2 * np.einsum("sad,sbd->sab", p, p)
-        pair = valid[:, :, None, step] & valid[:, None, :, step] & not_self
-        hits[:, step] = (pair & (gap_sq < NEAR_COLLISION_M**2)).any(axis=(1, 2))
+    n_scenes, n_agents, n_steps = positions.shape[:3]
+    hits = np.zeros((n_scenes, n_steps), bool)
+    low, high = valid_bounding_boxes(positions, valid)  # (S, A, 2) each
+    first, second = np.triu_indices(n_agents, k=1)
+    for start in range(0, n_scenes, SCENES_PER_CHUNK):
+        chunk = slice(start, start + SCENES_PER_CHUNK)
+        near = boxes_within(low[chunk, first], high[chunk, first], low[chunk, second],
+                            high[chunk, second], NEAR_COLLISION_M)  # (S', pairs)
+        scene, pair = np.nonzero(near)
+        scene += start
+        a, b = first[pair], second[pair]
+        gap = positions[scene, a] - positions[scene, b]  # (P, T, 2)
+        close = (valid[scene, a] & valid[scene, b]
+                 & (gap[..., 0] ** 2 + gap[..., 1] ** 2 < NEAR_COLLISION_M**2))
+        np.logical_or.at(hits, scene, close)
     return hits
+
+
+#: Scenes whose agent pairs are boxed at once in :func:`near_collisions` ((S', A², 2) arrays).
+SCENES_PER_CHUNK = 256
+
+
+#: Margin on the bounding-box tests that prune pairs, far above their rounding and far below
+#: any threshold [m]: a pruned pair cannot collide.
+_BOX_SLACK_M = 1e-6
+
+
+def valid_bounding_boxes(positions: np.ndarray, valid: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(…, 2) lower and upper corners of each path's valid positions; a path with none gets an
+    empty box (+inf, −inf) that overlaps nothing.
+
+    Args:
+        positions: (…, T, 2) [m]; valid: (…, T) bool.
+    """
+    low = np.full((*positions.shape[:-2], 2), np.inf)
+    high = np.full_like(low, -np.inf)
+    # Step by step: numpy reduces a middle axis of length 12 ahead of one of length 2 slowly.
+    for step in range(positions.shape[-2]):
+        known = valid[..., step, None]
+        np.minimum(low, np.where(known, positions[..., step, :], np.inf), out=low)
+        np.maximum(high, np.where(known, positions[..., step, :], -np.inf), out=high)
+    return low, high
 
 
 def near_collision_rate(positions: np.ndarray, valid: np.ndarray,
@@ -102,54 +136,62 @@ def near_collision_rate(positions: np.ndarray, valid: np.ndarray,
 TRAJNET_PERSON_RADIUS_M = 0.1
 #: Parts each segment is cut into for that test (2: its two ends and its middle).
 TRAJNET_INTERPOLATION_PARTS = 2
-#: Targets whose collisions are tested at once (their (N, A, T, 2) segment arrays: about 10 MB
-#: each at 75 agents).
-TARGETS_PER_CHUNK = 512
+#: Targets whose candidate pairs are found at once (their (N, A, 2) box arrays).
+TARGETS_PER_CHUNK = 4096
 
 
-def trajnet_collisions(primary: np.ndarray, others: np.ndarray, others_known: np.ndarray
-                       ) -> np.ndarray:
-    """Whether each primary path collides with any of its others, Trajnet++'s way.
+def boxes_within(primary_low: np.ndarray, primary_high: np.ndarray, low: np.ndarray,
+                 high: np.ndarray, distance_m: float) -> np.ndarray:
+    """(N, K) whether each of N primary boxes comes within ``distance_m`` of each of its K boxes
+    along both axes: two points of these boxes can be no closer otherwise.
+
+    Args:
+        primary_low, primary_high: (N, 2) or (N, K, 2) corners [m]; low, high: (N, K, 2) [m].
+    """
+    if primary_low.ndim == 2:
+        primary_low, primary_high = primary_low[:, None], primary_high[:, None]
+    reach = distance_m + _BOX_SLACK_M
+    apart = (low > primary_high + reach) | (primary_low > high + reach)
+    return ~(apart[..., 0] | apart[..., 1])
+
+
+def trajnet_pair_collisions(primary: np.ndarray, other: np.ndarray, other_known: np.ndarray
+                            ) -> np.ndarray:
+    """Whether each primary path collides with its other, Trajnet++'s way.
 
     Between consecutive steps where the other is known (its common frames with the primary's
     prediction, gaps skipped over as Trajnet++ does), both paths are sampled at
     ``TRAJNET_INTERPOLATION_PARTS + 1`` equally spaced points, paired in order; a distance of
-    at most 2 × ``TRAJNET_PERSON_RADIUS_M`` is a collision.
+    at most 2 × ``TRAJNET_PERSON_RADIUS_M`` is a collision. Every sampled point lies in its
+    path's bounding box, so callers test only the pairs :func:`boxes_within` keeps.
 
     Args:
-        primary: (N, T, 2) predicted paths [m]; others: (N, K, T, 2) [m]; others_known: (N, K,
-            T) bool (False: that other is not there at that step, or is no one).
+        primary, other: (P, T, 2) paths [m]; other_known: (P, T) bool (False: the other is not
+            there at that step).
 
     Returns:
-        (N,) bool.
+        (P,) bool.
     """
     n_steps = primary.shape[1]
-    # Others no target of this chunk ever sees (padding rows, people gone) add nothing.
-    seen = others_known.any(axis=(0, 2))
-    if not seen.all():
-        others, others_known = others[:, seen], others_known[:, seen]
     # Index of the next known step after each step (n_steps: none).
-    following = np.full(others_known.shape, n_steps)
-    after = np.full(others_known.shape[:2], n_steps)
+    following = np.full(other_known.shape, n_steps)
+    after = np.full(other_known.shape[:1], n_steps)
     for step in range(n_steps - 1, -1, -1):
-        following[:, :, step] = after
-        after = np.where(others_known[:, :, step], step, after)
-    # Every segment at once: (N, K, T − 1), each step paired with the next known one, in the
+        following[:, step] = after
+        after = np.where(other_known[:, step], step, after)
+    # Every segment at once: (P, T − 1), each step paired with the next known one, in the
     # primary's position relative to the other's: r(f) = r₀ + f (r₁ − r₀) on a segment.
-    nxt = following[:, :, :-1]
-    segment = others_known[:, :, :-1] & (nxt < n_steps)
+    nxt = following[:, :-1]
+    segment = other_known[:, :-1] & (nxt < n_steps)
     safe = np.minimum(nxt, n_steps - 1)
-    relative = primary[:, None] - others  # (N, K, T, 2)
-    r0 = relative[:, :, :-1]
-    # Without gaps each segment ends at the next step: a slice instead of a gather.
-    consecutive = (safe[segment] == np.nonzero(segment)[2] + 1).all()
-    following_relative = (relative[:, :, 1:] if consecutive
-                          else np.take_along_axis(relative, safe[..., None], axis=2))
-    change = following_relative - r0
+    relative = primary - other  # (P, T, 2)
+    r0 = relative[:, :-1]
+    change = np.take_along_axis(relative, safe[..., None], axis=1) - r0
     gap = np.full(segment.shape, np.inf)
     for f in np.linspace(0.0, 1.0, TRAJNET_INTERPOLATION_PARTS + 1):
-        np.minimum(gap, np.linalg.norm(r0 + f * change, axis=-1), out=gap)
-    return (segment & (gap <= 2 * TRAJNET_PERSON_RADIUS_M)).any(axis=(1, 2))
+        point = r0 + f * change
+        np.minimum(gap, np.sqrt(point[..., 0] ** 2 + point[..., 1] ** 2), out=gap)
+    return (segment & (gap <= 2 * TRAJNET_PERSON_RADIUS_M)).any(axis=1)
 
 
 def trajnet_collision_rates(positions: np.ndarray, future: np.ndarray, future_mask: np.ndarray,
@@ -169,16 +211,28 @@ def trajnet_collision_rates(positions: np.ndarray, future: np.ndarray, future_ma
     if not len(scenes):
         return {"col1": float("nan"), "col2": float("nan"), "targets": 0}
     n_agents = agent_mask.shape[1]
-    col1, col2, has_other = [], [], []
-    for start in range(0, len(scenes), TARGETS_PER_CHUNK):  # (N, A, T, 2) copies stay small
-        s, r = scenes[start:start + TARGETS_PER_CHUNK], rows[start:start + TARGETS_PER_CHUNK]
+    all_steps = np.broadcast_to(agent_mask[..., None], positions.shape[:3])
+    predicted_box = valid_bounding_boxes(positions, all_steps)  # (S, A, 2) twice
+    true_box = valid_bounding_boxes(future, future_mask)
+    primary_box = predicted_box[0][scenes, rows], predicted_box[1][scenes, rows]  # (N, 2)
+    hit1, hit2 = np.zeros(len(scenes), bool), np.zeros(len(scenes), bool)
+    has_other = np.zeros(len(scenes), bool)
+    reach = 2 * TRAJNET_PERSON_RADIUS_M
+    for start in range(0, len(scenes), TARGETS_PER_CHUNK):
+        chunk = slice(start, start + TARGETS_PER_CHUNK)
+        s, r = scenes[chunk], rows[chunk]
         not_self = np.arange(n_agents)[None] != r[:, None]  # (N, A)
         predicted = agent_mask[s] & not_self
-        primary = positions[s, r]
-        col1.append(trajnet_collisions(primary, positions[s], np.broadcast_to(
-            predicted[..., None], (*predicted.shape, primary.shape[1]))))
-        col2.append(trajnet_collisions(primary, future[s], future_mask[s] & not_self[..., None]))
-        has_other.append(predicted.any(axis=1))
-    hit1, hit2, other = np.concatenate(col1), np.concatenate(col2), np.concatenate(has_other)
-    return {"col1": float(100 * hit1[other].mean()) if other.any() else float("nan"),
+        has_other[chunk] = predicted.any(axis=1)
+        low, high = primary_box[0][chunk], primary_box[1][chunk]
+        for hit, (other_low, other_high), paths, known, allowed in (
+                (hit1, predicted_box, positions, all_steps, predicted),
+                (hit2, true_box, future, future_mask, not_self)):
+            pair, other = np.nonzero(boxes_within(low, high, other_low[s], other_high[s], reach)
+                                     & allowed)
+            target, agent = s[pair], other
+            collided = trajnet_pair_collisions(positions[target, r[pair]], paths[target, agent],
+                                               known[target, agent])
+            hit[start + pair[collided]] = True
+    return {"col1": float(100 * hit1[has_other].mean()) if has_other.any() else float("nan"),
             "col2": float(100 * hit2.mean()), "targets": len(scenes)}
