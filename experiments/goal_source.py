@@ -13,7 +13,7 @@ from sfmgnet.contract import GOAL_SOURCES
 from sfmgnet.data import load_scene
 from sfmgnet.evaluate.harness import evaluate, format_table
 from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
-from sfmgnet.evaluate.predictors import baseline_predictors
+from sfmgnet.evaluate.sfmg_baseline import baseline_predictors
 from sfmgnet.evaluate.windows import scene_windows
 from sfmgnet.nn.weights import load_network
 

@@ -17,8 +17,8 @@ from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
 from sfmgnet.engine import Engine, file_sha256, input_chunks
 from sfmgnet.engine_contract import contract_description
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.modes import load_mode_calibration, modes_path_for
-from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.goals.modes import ModeCalibration
 from sfmgnet.model_card import ModelCard, card_path_for

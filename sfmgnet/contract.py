@@ -33,6 +33,15 @@ OBSERVED_STEPS: Final = 8
 
 #: The four modelled forces (modules net1-net4), in the order of every module mask.
 MODULE_NAMES: Final = ("goal", "obstacle", "pedestrian", "group")
+#: Module mask of each ablation (Table 2's, and "kinematic": every force off), in
+#: ``MODULE_NAMES`` order: the graph's ``module_mask`` input.
+ABLATIONS: Final = {
+    "kinematic": (0.0, 0.0, 0.0, 0.0),
+    "att": (1.0, 0.0, 0.0, 0.0),
+    "abr": (1.0, 1.0, 0.0, 0.0),
+    "abrpr": (1.0, 1.0, 1.0, 0.0),
+    "full": (1.0, 1.0, 1.0, 1.0),
+}
 
 #: Names of the force components of Eq. 10, in the order they are stored on the force axis.
 FORCE_COMPONENTS: Final = ("goal", "obstacle", "pedestrian", "group", "noise")

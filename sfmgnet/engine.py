@@ -33,6 +33,7 @@ from sfmgnet.engine_contract import (
 )
 from sfmgnet.hashing import file_sha256
 from sfmgnet.model_card import SHIPPED_MODEL, ModelCard, ModelCardError, card_path_for
+from sfmgnet.onnx_session import optimized_session
 from sfmgnet.uncertainty import position_covariance
 
 logger = logging.getLogger(__name__)
@@ -229,9 +230,7 @@ class Engine:
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(str(model_path), options,
-                                            providers=["CPUExecutionProvider"])
+        self.session = optimized_session(model_path, digest, options)
         names = tuple(i.name for i in self.session.get_inputs())
         if names != INPUT_NAMES:
             raise ModelCardError(f"model {model_path}: inputs {names}, expected {INPUT_NAMES}")

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from sfmgnet.contract import PREDICTED_FORCES
-from sfmgnet.evaluate.network_predictor import SFMGNetPredictor, network_inputs
+from sfmgnet.evaluate.graph_predictor import network_inputs
+from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.interactions import LOOKAHEAD_S

@@ -38,7 +38,7 @@ def cmd_plot_case(args: argparse.Namespace) -> None:
     pedestrian's forces over time."""
     import numpy as np
 
-    from sfmgnet.evaluate.predictors import SFMGBaseline
+    from sfmgnet.evaluate.sfmg_baseline import SFMGBaseline
     from sfmgnet.evaluate.windows import OBSERVED_STEPS
     from sfmgnet.plots import plot_case
 

@@ -28,8 +28,8 @@ MODE_FIT_WINDOWS = 1500
 def cmd_calibrate_spread(args: argparse.Namespace) -> None:
     """Fit the spread of ``--model`` on its training scenes; writes <model>.spread.json."""
     from sfmgnet.data import SceneUnavailableError, load_scene
+    from sfmgnet.evaluate.graph_predictor import network_inputs
     from sfmgnet.evaluate.modes import NetworkModes, load_mode_calibration, modes_path_for
-    from sfmgnet.evaluate.network_predictor import network_inputs
     from sfmgnet.evaluate.registry import PredictorError, build_predictors
     from sfmgnet.evaluate.windows import scene_windows
     from sfmgnet.nn.weights import training_scenes

@@ -167,8 +167,8 @@ def cmd_train_real(args: argparse.Namespace, data_root: Path) -> None:
 
 def _loso_baselines(args: argparse.Namespace) -> list[Any]:
     """cv, cv3 and, where its weights are, the paper's synthetic-trained model."""
-    from sfmgnet.evaluate.predictors import baseline_predictors
     from sfmgnet.evaluate.registry import network_predictors
+    from sfmgnet.evaluate.sfmg_baseline import baseline_predictors
 
     known = baseline_predictors()
     predictors = [known["cv"], known["cv3"]]

@@ -9,9 +9,8 @@ from dataclasses import dataclass
 import torch
 
 from sfmgnet.config import SFMGParams
-from sfmgnet.contract import SIM_STEP_S
+from sfmgnet.contract import ABLATIONS, SIM_STEP_S
 from sfmgnet.nn.features import agent_features
-from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.nn.rollout import RolloutNetwork
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 

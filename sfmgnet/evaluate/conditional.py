@@ -21,8 +21,8 @@ import numpy as np
 
 from sfmgnet.contract import NO_GROUP
 from sfmgnet.evaluate.bootstrap import ratio_interval
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.modes import InputsPredictor
-from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
 
 #: A target conditions on a person who comes at least this close to it in the truth [m].

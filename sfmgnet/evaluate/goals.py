@@ -17,14 +17,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
 from sfmgnet.config import GoalConfig, SFMGParams
 from sfmgnet.contract import GOAL_SOURCES, HEADING_SPAN_S, NO_GROUP
 from sfmgnet.data.base import Recording, Tracks
 from sfmgnet.evaluate.windows import OBSERVED_STEPS, WindowBatch, build_windows, concatenate
 from sfmgnet.goals.tracker import GoalTracker
-from sfmgnet.physics.forces import Obstacles, social_accelerations
 from sfmgnet.tracks import grid_heading_directions
 
 #: Targets that move less than this in the 4.8 s horizon are left out [m].
@@ -35,8 +33,13 @@ def observed_social_accelerations(windows: WindowBatch, params: SFMGParams | Non
                                   ) -> np.ndarray:
     """:func:`social_accelerations` at every observed step of every window, (S, A, 8, 2).
 
-    Step 0 (no velocity) is zero.
+    Step 0 (no velocity) is zero. The forces are the physics' own, in torch, imported here: the
+    goal sources without observed forces (``heading``, ``heading3``) leave torch unloaded.
     """
+    import torch
+
+    from sfmgnet.physics.forces import Obstacles, social_accelerations
+
     params = params or SFMGParams()
     dtype = torch.float64
     obstacles = Obstacles(

@@ -27,8 +27,8 @@ import numpy as np
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_MODE_SPREAD_MPS, GOAL_DISTANCE_M
 from sfmgnet.evaluate.goals import observed_social_accelerations, window_goal_hypotheses
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.metrics import mode_displacement_errors
-from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.predictors import Prediction, observed_displacements
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.goals.modes import ModeCalibration, ModeCandidates, goal_modes, mode_candidates

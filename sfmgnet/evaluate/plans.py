@@ -8,8 +8,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sfmgnet.contract import NO_GROUP
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.modes import InputsPredictor
-from sfmgnet.evaluate.network_predictor import network_inputs
 from sfmgnet.evaluate.windows import OBSERVED_STEPS, WindowBatch
 
 #: Others within this of the robot's start count as its neighbours [m].

@@ -1,22 +1,24 @@
 """Every predictor by name, in one place: the baselines, the network families (the real-data
 model ``sfmgnet`` and the paper's ``sfmgnet-synthetic``, each with its ablations), the exported
-graph (``sfmgnet-onnx``), under the honest rollout or the paper's teacher-forced protocol."""
+graph (``sfmgnet-onnx``), under the honest rollout or the paper's teacher-forced protocol.
+
+torch is imported only for the predictors that run in it (the network families, sfmg): cv,
+cv3, cv-spread and sfmgnet-onnx start without it (a 2-core machine spends seconds on it).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
-from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor, SFMGNetPredictor
-from sfmgnet.evaluate.predictors import ConstantVelocity, Predictor, baseline_predictors
-from sfmgnet.evaluate.teacher_forced import (
-    TeacherForcedConstantVelocity,
-    TeacherForcedSFMGNet,
-)
+from sfmgnet.evaluate.predictors import ConstantVelocity, Predictor, constant_velocity_baselines
 from sfmgnet.model_card import SHIPPED_MODEL
-from sfmgnet.nn.weights import load_network, training_card, training_scenes
 from sfmgnet.uncertainty import SpreadCalibration, load_spread_calibration, spread_path_for
+
+if TYPE_CHECKING:
+    from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
 
 #: Default location of the shipped weights: the real-data model, and the paper's
 #: synthetic-trained model kept as a labelled baseline.
@@ -46,6 +48,10 @@ def network_predictors(model: Path, goal_source: str | None = None,
     weights at ``model``, as honest rollouts or (``teacher_forced``) under the paper's
     protocol; ``goal_source`` None: the one the model's card names (chosen on validation),
     else ``contract.DEFAULT_GOAL_SOURCE``."""
+    from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
+    from sfmgnet.evaluate.teacher_forced import TeacherForcedSFMGNet
+    from sfmgnet.nn.weights import load_network, training_card
+
     goal_source = goal_source or training_card(model).get("goal_source", DEFAULT_GOAL_SOURCE)
     net = load_network(model)
     if teacher_forced and net.architecture != "synthetic":
@@ -79,8 +85,17 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
         PredictorError: an unknown name (for ``protocol``), or weights that do not load.
     """
     teacher_forced = protocol == "teacher-forced"
-    known: dict[str, Predictor] = (
-        {"cv": TeacherForcedConstantVelocity()} if teacher_forced else dict(baseline_predictors()))
+    known: dict[str, Predictor] = {}
+    if teacher_forced:
+        from sfmgnet.evaluate.teacher_forced import TeacherForcedConstantVelocity
+
+        known["cv"] = TeacherForcedConstantVelocity()
+    else:
+        known.update(constant_velocity_baselines())
+        if {"sfmg", "sfmg-heading"} & set(names):
+            from sfmgnet.evaluate.sfmg_baseline import baseline_predictors
+
+            known.update(baseline_predictors())
     families = {"sfmgnet": ("model", model), "sfmgnet-synthetic": ("synthetic_model",
                                                                     synthetic_model)}
     family_of = {prefix + suffix: prefix for prefix in families for suffix in ALL_SUFFIXES}
@@ -91,13 +106,17 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
             known.update(network_predictors(path, goal_source, teacher_forced, prefix))
         except (FileNotFoundError, ValueError) as error:
             raise PredictorError(parameter, str(error)) from error
+        from sfmgnet.nn.weights import training_scenes
+
         for suffix in ALL_SUFFIXES:
             seen[prefix + suffix] = training_scenes(path)
     if "sfmgnet-onnx" in names and not teacher_forced:
         from sfmgnet.engine import Engine
+        from sfmgnet.evaluate.graph_predictor import SFMGNetONNXPredictor
 
         try:
-            engine = Engine(onnx_model, threads=1, warm_up=False)
+            # Its calls hold many scenes each: ONNX Runtime runs them, never a compiled bucket.
+            engine = Engine(onnx_model, threads=1, warm_up=False, compiled=False)
         except (FileNotFoundError, ValueError) as error:
             raise PredictorError("onnx_model", str(error)) from error
         known["sfmgnet-onnx"] = SFMGNetONNXPredictor(
@@ -114,7 +133,8 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
         known["cv-spread"] = ConstantVelocity("cv-spread", 1, spread.cv_spread_mps)
         seen["cv-spread"] = list(spread.scenes)
     if unknown := [name for name in names if name not in known]:
-        every = [*known, *(n for n in [*family_of, "sfmgnet-onnx", "cv-spread"]
+        every = [*known, *(n for n in [*family_of, "sfmg", "sfmg-heading", "sfmgnet-onnx",
+                                        "cv-spread"]
                            if n not in known)]
         raise PredictorError("names", f"unknown {', '.join(unknown)} under the {protocol} "
                              f"protocol; known: {', '.join(every)}")

@@ -23,13 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sfmgnet.contract import GOAL_DISTANCE_M
+from sfmgnet.contract import ABLATIONS, GOAL_DISTANCE_M
 from sfmgnet.evaluate.goals import goal_points
 from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
 from sfmgnet.evaluate.predictors import Prediction
 from sfmgnet.evaluate.windows import HORIZON_STEPS, OBSERVED_STEPS, WindowBatch
 from sfmgnet.nn.features import agent_features, interpolate_window
-from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.physics.integrate import clamp_speed
 

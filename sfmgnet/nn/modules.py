@@ -38,17 +38,6 @@ from sfmgnet.physics.rollout import RolloutStart
 #: pedestrian (net3), group (net4).
 MODULES: Final = MODULE_NAMES
 
-#: Module masks of the ablations of Table 2, and "kinematic", every force off (the real-data
-#: model's floor: constant velocity from its estimate).
-ABLATIONS: Final = {
-    "kinematic": (0.0, 0.0, 0.0, 0.0),
-    "att": (1.0, 0.0, 0.0, 0.0),
-    "abr": (1.0, 1.0, 0.0, 0.0),
-    "abrpr": (1.0, 1.0, 1.0, 0.0),
-    "full": (1.0, 1.0, 1.0, 1.0),
-}
-
-
 #: Speed floor when normalising a speed profile [m/s].
 _MIN_SPEED_MPS = 0.05
 

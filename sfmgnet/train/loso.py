@@ -20,8 +20,9 @@ import torch
 from sfmgnet.config import GoalConfig
 from sfmgnet.evaluate.harness import evaluate
 from sfmgnet.evaluate.network_predictor import SFMGNetPredictor
-from sfmgnet.evaluate.predictors import Predictor, baseline_predictors
+from sfmgnet.evaluate.predictors import Predictor
 from sfmgnet.evaluate.registry import ALL_SUFFIXES
+from sfmgnet.evaluate.sfmg_baseline import baseline_predictors
 from sfmgnet.evaluate.windows import WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
 from sfmgnet.nn.weights import CARD_NAME, WEIGHTS_NAME, load_network

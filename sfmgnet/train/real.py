@@ -32,11 +32,10 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import SFMGParams
-from sfmgnet.contract import DEFAULT_GOAL_SOURCE
+from sfmgnet.contract import ABLATIONS, DEFAULT_GOAL_SOURCE
 from sfmgnet.evaluate.metrics import displacement_errors
 from sfmgnet.evaluate.windows import HORIZON_STEPS, WindowBatch
 from sfmgnet.nn.calibrated import CalibratedSFMGNet
-from sfmgnet.nn.modules import ABLATIONS
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.physics.forces import Obstacles
 from sfmgnet.train.interaction_signal import (

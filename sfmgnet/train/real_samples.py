@@ -11,7 +11,7 @@ import torch
 from torch import Tensor
 
 from sfmgnet.config import GoalConfig
-from sfmgnet.evaluate.network_predictor import network_inputs
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.windows import WindowBatch
 
 

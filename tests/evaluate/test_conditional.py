@@ -18,7 +18,7 @@ from sfmgnet.evaluate.conditional import (
     conditional_summary,
     partner_in_group,
 )
-from sfmgnet.evaluate.network_predictor import network_inputs
+from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.registry import network_predictors
 from sfmgnet.evaluate.windows import scene_windows
 

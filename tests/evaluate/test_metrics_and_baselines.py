@@ -11,7 +11,8 @@ from sfmgnet.cli import main
 from sfmgnet.data.base import Recording, Tracks
 from sfmgnet.evaluate.harness import evaluate, format_table
 from sfmgnet.evaluate.metrics import near_collision_rate, near_collisions
-from sfmgnet.evaluate.predictors import ConstantVelocity, SFMGBaseline
+from sfmgnet.evaluate.predictors import ConstantVelocity
+from sfmgnet.evaluate.sfmg_baseline import SFMGBaseline
 from sfmgnet.evaluate.windows import build_windows
 
 

@@ -10,8 +10,9 @@ import pytest
 import torch
 
 from sfmgnet.config import SFMGParams
+from sfmgnet.contract import ABLATIONS
 from sfmgnet.nn.features import agent_features, interpolate_window
-from sfmgnet.nn.modules import ABLATIONS, MODULES, SFMGNet
+from sfmgnet.nn.modules import MODULES, SFMGNet
 from sfmgnet.nn.rollout import network_rollout
 from sfmgnet.physics.forces import Obstacles, sfmg_forces
 

@@ -64,7 +64,7 @@ def test_connection_errors_are_retried_with_backoff_then_raised():
 def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     from sfmgnet.data import load_scene
     from sfmgnet.engine import Engine
-    from sfmgnet.evaluate.network_predictor import SFMGNetONNXPredictor
+    from sfmgnet.evaluate.graph_predictor import SFMGNetONNXPredictor
     from sfmgnet.evaluate.windows import OBSERVED_STEPS, scene_windows
 
     scene = load_scene(DATA_ROOT, "eth")
