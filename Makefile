@@ -13,7 +13,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 
 .PHONY: run test test-fast lint bench-sim bench-imm bench-engine bench-service bench-planner bench-load \
 	bench-ros \
-	bench-fairness \
+	bench-fairness bench-ray \
 	train-real loso \
 	loso-modes loso-collisions loso-conditional loso-uncertainty \
 	export openapi clean
@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[serve,train,export,plot,ros,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[serve,train,export,plot,ros,scale,dev]"
 	touch $@ $(SERVE_STAMP)
 
 $(SERVE_STAMP): pyproject.toml
@@ -48,6 +48,9 @@ test-fast: lint
 
 bench-sim: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
+
+bench-ray: $(STAMP)
+	SFMGNET_DATA=$${SFMGNET_DATA:-../shared/datasets/opentraj} $(BIN)/python benchmarks/bench_ray.py
 
 bench-imm: $(STAMP)
 	$(BIN)/python benchmarks/bench_imm.py

@@ -17,6 +17,7 @@ from sfmgnet.cli import (
     figures,
     modes,
     replay,
+    score,
     serve,
     simulate,
     spread,
@@ -26,7 +27,8 @@ from sfmgnet.cli.common import CommandError
 
 __all__ = ["CommandError", "build_parser", "main"]
 #: The subcommand modules, in the order ``--help`` lists them.
-FAMILIES = (simulate, evaluate, conditional, train, modes, spread, export, serve, replay, figures)
+FAMILIES = (simulate, evaluate, score, conditional, train, modes, spread, export, serve, replay,
+            figures)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -99,3 +99,19 @@ def write_into_cards(card_paths: list[Path] | None, **fields: object) -> None:
             raise CommandError(f"--cards: {error}") from error
         dataclasses.replace(card, **fields).write(card_path)  # type: ignore[arg-type]
         print(f"updated {card_path}")
+
+
+def add_ray_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--ray``, ``--ray-workers`` and ``--ray-block-entries`` (evaluate and score)."""
+    from sfmgnet.evaluate.ray_predictions import DEFAULT_BLOCK_ENTRIES
+
+    parser.add_argument("--ray", metavar="ADDRESS", default=None,
+                        help="predict on a Ray cluster (Ray Data, the [scale] extra): 'local' "
+                             "starts one on this machine, else a cluster's address "
+                             "(host:6379, ray://host:10001, auto); results identical to the "
+                             "single process's")
+    parser.add_argument("--ray-workers", type=positive_int, default=None,
+                        help="actors (one CPU each; default: every CPU of the cluster)")
+    parser.add_argument("--ray-block-entries", type=positive_int,
+                        default=DEFAULT_BLOCK_ENTRIES,
+                        help="start frames per Ray Data block")

@@ -11,6 +11,7 @@ from typing import Any
 from sfmgnet.cli.common import (
     DATA_ROOT_HELP,
     CommandError,
+    add_ray_arguments,
     data_root_of,
     name_list,
     positive_float,
@@ -101,6 +102,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         raise CommandError(f"--scenes: none of {', '.join(wanted)} is available under {root}"
                            if wanted else "nothing to evaluate: give --scenes and/or "
                            "--synthetic")
+    if args.ray is not None:
+        predictors = ray_gathered(scenes, args)
     errors: dict[str, Any] = {}
     results = evaluate(scenes, predictors, errors)
     results["unavailable"] = unavailable
@@ -160,6 +163,30 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2) + "\n")
         print(f"wrote {args.json}")
+
+
+def ray_gathered(scenes: dict[str, Any], args: argparse.Namespace) -> list[Any]:
+    """``args.predictors`` predicted on the Ray cluster ``args.ray``, as predictors of the
+    harness (its metrics run here, on the very same code)."""
+    from sfmgnet.evaluate.ray_predictions import (
+        PredictorSpec,
+        RayScoring,
+        RayUnavailableError,
+        gathered_predictors,
+    )
+
+    for flag, used in (("--modes", args.modes > 1), ("--condition", args.condition != "none"),
+                       ("--protocol teacher-forced", args.protocol != "rollout")):
+        if used:
+            raise CommandError(f"--ray: not with {flag} (only the single futures of the "
+                               "rollout protocol are predicted on Ray)")
+    spec = PredictorSpec(tuple(args.predictors), args.goal_source, args.model,
+                         args.synthetic_model, args.onnx_model)
+    scoring = RayScoring(args.ray, args.ray_workers, args.ray_block_entries)
+    try:
+        return gathered_predictors(scenes, spec, scoring)
+    except RayUnavailableError as error:
+        raise CommandError(str(error)) from error
 
 
 def trajnet_scenes(root: Path) -> dict[str, Any]:
@@ -306,6 +333,7 @@ def register(commands: Any) -> None:
                                "Trajnet++ .ndjson file under --data-root, each a scene (its "
                                "primary pedestrian the target; --scenes ignored)")
     evaluate.add_argument("--json", type=Path, default=None, help="write the results here")
+    add_ray_arguments(evaluate)
     evaluate.set_defaults(handler=cmd_evaluate)
 
     trajnet = commands.add_parser(

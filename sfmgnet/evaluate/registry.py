@@ -77,9 +77,12 @@ def spread_calibration_of(model: Path) -> SpreadCalibration | None:
 def build_predictors(names: Sequence[str], protocol: str = "rollout",
                      goal_source: str | None = None, model: Path = DEFAULT_MODEL,
                      synthetic_model: Path = DEFAULT_SYNTHETIC_MODEL,
-                     onnx_model: Path = SHIPPED_MODEL
+                     onnx_model: Path = SHIPPED_MODEL, engine_calls: int | None = None
                      ) -> tuple[list[Predictor], dict[str, list[str]]]:
     """The predictors ``names``, in order, and the real scenes each was trained on.
+
+    ``engine_calls``: graph calls the ONNX engine runs at once (None: one per usable CPU, at
+    most 4; a Ray actor that holds one CPU passes 1).
 
     Raises:
         PredictorError: an unknown name (for ``protocol``), or weights that do not load.
@@ -116,7 +119,8 @@ def build_predictors(names: Sequence[str], protocol: str = "rollout",
 
         try:
             # Its calls hold many scenes each: ONNX Runtime runs them, never a compiled bucket.
-            engine = Engine(onnx_model, threads=1, warm_up=False, compiled=False)
+            engine = Engine(onnx_model, threads=1, warm_up=False, compiled=False,
+                            parallel_calls=engine_calls)
         except (FileNotFoundError, ValueError) as error:
             raise PredictorError("onnx_model", str(error)) from error
         known["sfmgnet-onnx"] = SFMGNetONNXPredictor(

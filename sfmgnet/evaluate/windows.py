@@ -93,8 +93,15 @@ def _broadcast_context(items: np.ndarray, n_scenes: int) -> tuple[np.ndarray, np
     return stacked, np.ones(stacked.shape[:2], bool)
 
 
-def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
-    """Every protocol window of one recording, grouped by start frame."""
+def build_windows(recording: Recording, scene: str = "", with_future: bool = True
+                  ) -> WindowBatch:
+    """Every protocol window of one recording, grouped by start frame.
+
+    ``with_future`` False: the observation windows of a recording to predict, not score
+    (``sfmgnet score``): at every start frame, everyone annotated at the last two of the 8
+    observed steps is a target, the future is empty (its mask all False).
+    """
+    steps_wanted = PROTOCOL_STEPS if with_future else OBSERVED_STEPS
     tracks = recording.tracks
     frames = np.unique(tracks.frame)
     ids = np.unique(tracks.agent_id)
@@ -106,14 +113,15 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
     position[frame_index, id_index] = tracks.position
 
     # step_index[i, k]: index of frame frames[i] + k·stride, or −1 if no annotation has it.
-    wanted = frames[:, None] + tracks.frame_stride * np.arange(PROTOCOL_STEPS)[None, :]
+    wanted = frames[:, None] + tracks.frame_stride * np.arange(steps_wanted)[None, :]
     step_index = np.searchsorted(frames, wanted)
     found = step_index < len(frames)
     found[found] = frames[step_index[found]] == wanted[found]
     step_index = np.where(found, step_index, 0)
     # annotated[i, k, a]: agent a is annotated k steps after start frame i.
     annotated = present[step_index] & found[:, :, None]
-    target = annotated.all(axis=1)
+    target = (annotated.all(axis=1) if with_future else
+              annotated[:, OBSERVED_STEPS - MIN_HISTORY_STEPS:].all(axis=1))
     starts = np.flatnonzero(target.any(axis=1))
     in_scene = annotated[starts][:, OBSERVED_STEPS - MIN_HISTORY_STEPS:OBSERVED_STEPS].all(axis=1)
     n_agents = int(in_scene.sum(axis=1).max()) if len(starts) else 0
@@ -123,9 +131,12 @@ def build_windows(recording: Recording, scene: str = "") -> WindowBatch:
     agent_mask = np.take_along_axis(in_scene, columns, axis=1)
     steps = step_index[starts]  # (S, 20)
     pos = position[steps[:, None, :], columns[:, :, None]]  # (S, A, 20, 2)
-    seen = annotated[starts[:, None, None], np.arange(PROTOCOL_STEPS)[None, None, :],
+    seen = annotated[starts[:, None, None], np.arange(steps_wanted)[None, None, :],
                      columns[:, :, None]] & agent_mask[:, :, None]  # (S, A, 20)
     pos = np.where(seen[..., None], pos, 0.0)
+    if not with_future:  # an empty future: the protocol's shapes, nothing known
+        pos = _pad_axis(pos, 2, PROTOCOL_STEPS, 0.0)
+        seen = _pad_axis(seen, 2, PROTOCOL_STEPS, False)
 
     group_of = np.full(len(ids), NO_GROUP, np.int64)
     for k, members in enumerate(recording.groups):
@@ -188,6 +199,13 @@ def concatenate(batches: list[WindowBatch], scene: str) -> WindowBatch:
 def scene_windows(scene: Scene) -> WindowBatch:
     """Every window of every recording of ``scene``, as one batch."""
     return concatenate([build_windows(r, scene.name) for r in scene.recordings], scene.name)
+
+
+def observation_windows(scene: Scene) -> WindowBatch:
+    """Every observation window of every recording of ``scene`` (``build_windows`` without a
+    future: what ``sfmgnet score`` predicts), as one batch."""
+    return concatenate([build_windows(r, scene.name, with_future=False)
+                        for r in scene.recordings], scene.name)
 
 
 def with_position_noise(windows: WindowBatch, std_m: float, seed: int = 0) -> WindowBatch:
