@@ -163,6 +163,12 @@ def input_chunks(inputs: dict[str, np.ndarray], scenes_per_chunk: int
                for k, v in inputs.items()}
 
 
+def _scene_size(scene: SceneInput) -> tuple[int, int, int]:
+    """(agents, segments, circles) of ``scene``."""
+    return (scene.n_agents, 0 if scene.segments is None else len(scene.segments),
+            0 if scene.circles is None else len(scene.circles))
+
+
 def chunk_scenes(n_agents: Sequence[int], parallel_calls: int, max_batch_agents: int
                  ) -> list[list[int]]:
     """The scenes (by index, with ``n_agents`` each) grouped into padded engine calls.
@@ -249,7 +255,8 @@ class Engine:
         self.mode_calibration = self.card.mode_calibration
         #: How each predicted position's covariance is computed (None: the card has none).
         self.spread = self.card.spread
-        self.compiled = (CompiledRollout.load(self.card.compiled, model_path.parent) if compiled
+        self.compiled = (CompiledRollout.load(self.card.compiled, model_path.parent,
+                                              self.parallel_calls) if compiled
                          else CompiledRollout([], "turned off"))
         #: Calls of :meth:`run_padded` by the path that served them.
         self.path_calls = {"compiled": 0, "onnxruntime": 0}
@@ -339,8 +346,15 @@ class Engine:
             return []
         for i, scene in enumerate(scenes):  # errors name the caller's index, not a chunk's
             _check_scene(i, scene, self.window_steps)
-        chunks = chunk_scenes([scene.n_agents for scene in scenes],
-                              self.parallel_calls if parallel else 1, self.max_batch_agents)
+        if parallel and self._pool is not None and len(scenes) > 1 and all(
+                self.compiled.holds(*_scene_size(s)) for s in scenes):
+            # A planner's variants (candidate plans, modes) are a few small scenes: each runs
+            # compiled on its own, parallel_calls at a time, each call in a context of its
+            # own, instead of all of them padded into ONNX Runtime calls (docs/benchmarks.md).
+            chunks = [[i] for i in range(len(scenes))]
+        else:
+            chunks = chunk_scenes([scene.n_agents for scene in scenes],
+                                  self.parallel_calls if parallel else 1, self.max_batch_agents)
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
             batch = _padded([scenes[i] for i in chunk], module_mask)

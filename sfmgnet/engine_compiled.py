@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import platform
-import threading
+import queue
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,15 +35,22 @@ _PADDED_AXIS = {name: INPUTS[name][0].split(", ")[1] for name in _PAD}
 
 @dataclass(frozen=True)
 class Bucket:
-    """One compiled shape: up to ``agents`` agents, ``segments`` and ``circles``."""
+    """One compiled shape: up to ``agents`` agents, ``segments`` and ``circles``, loaded into
+    as many IREE contexts as the engine runs calls at once."""
 
     agents: int
     segments: int
     circles: int
-    function: Any  # the module's entry point, called with the graph's inputs in order
-    #: One call at a time per bucket: the engine's parallel calls may land on the same one,
-    #: and IREE does not promise concurrent calls into one context.
-    lock: threading.Lock = field(default_factory=threading.Lock, compare=False)
+    #: The module's entry point in each context, called with the graph's inputs in order.
+    functions: tuple[Any, ...]
+    #: The contexts free now: a call takes one and gives it back. IREE does not promise
+    #: concurrent calls into one context, and with one context per parallel call the
+    #: engine's calls never wait for each other (one lock per bucket serialised them).
+    free: queue.SimpleQueue = field(default_factory=queue.SimpleQueue, compare=False)
+
+    def __post_init__(self) -> None:
+        for function in self.functions:
+            self.free.put(function)
 
     def fits(self, agents: int, segments: int, circles: int) -> bool:
         return agents <= self.agents and segments <= self.segments and circles <= self.circles
@@ -69,9 +76,10 @@ class CompiledRollout:
         return bool(self.buckets)
 
     @classmethod
-    def load(cls, compiled: Mapping[str, Any] | None, folder: Path) -> CompiledRollout:
-        """The compiled buckets a card lists (its ``compiled``, files in ``folder``), or none
-        with the reason."""
+    def load(cls, compiled: Mapping[str, Any] | None, folder: Path, copies: int = 1
+             ) -> CompiledRollout:
+        """The compiled buckets a card lists (its ``compiled``, files in ``folder``), each in
+        ``copies`` contexts (the engine's parallel calls), or none with the reason."""
         if not compiled or not compiled.get("buckets"):
             return cls([], "the model card lists no compiled buckets")
         machine = platform.machine().lower()
@@ -87,16 +95,23 @@ class CompiledRollout:
             try:
                 if file_sha256(path) != entry["sha256"]:
                     return cls([], f"{path.name}: sha256 differs from the card's")
-                context = iree_runtime.SystemContext(
-                    config=iree_runtime.Config(compiled.get("driver", "local-sync")))
-                context.add_vm_module(iree_runtime.VmModule.copy_buffer(
-                    context.instance, path.read_bytes()))
-                function = context.modules.module["main_graph"]
+                code = path.read_bytes()
+                functions = []
+                for _ in range(max(1, copies)):
+                    context = iree_runtime.SystemContext(
+                        config=iree_runtime.Config(compiled.get("driver", "local-sync")))
+                    context.add_vm_module(iree_runtime.VmModule.copy_buffer(
+                        context.instance, code))
+                    functions.append(context.modules.module["main_graph"])
             except (OSError, RuntimeError, KeyError, ValueError) as error:
                 return cls([], f"{path.name} does not load here: {error}")
             buckets.append(Bucket(int(entry["agents"]), int(entry["segments"]),
-                                  int(entry["circles"]), function))
+                                  int(entry["circles"]), tuple(functions)))
         return cls(buckets)
+
+    def holds(self, agents: int, segments: int, circles: int) -> bool:
+        """Whether a scene of this size runs compiled (some bucket fits it)."""
+        return any(b.fits(agents, segments, circles) for b in self.buckets)
 
     def bucket_for(self, batch: Mapping[str, np.ndarray]) -> Bucket | None:
         """The smallest bucket that holds ``batch`` (one scene), or None."""
@@ -114,6 +129,9 @@ class CompiledRollout:
         arguments = [batch[name] if name not in _PAD else
                      _padded(batch[name], 1, sizes[_PADDED_AXIS[name]], _PAD[name])
                      for name in INPUT_NAMES]
-        with bucket.lock:
-            outputs = bucket.function(*arguments)
+        function = bucket.free.get()
+        try:
+            outputs = function(*arguments)
+        finally:
+            bucket.free.put(function)
         return tuple(np.asarray(output)[:, :n_agents] for output in outputs)

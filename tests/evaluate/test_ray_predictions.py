@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import ray  # the [scale] extra: `make test` installs it, so a missing Ray fails here
 
 from sfmgnet.cli import main
 from sfmgnet.data import load_scene
@@ -22,7 +23,6 @@ from sfmgnet.evaluate.ray_predictions import (
 from sfmgnet.evaluate.registry import build_predictors
 from sfmgnet.evaluate.windows import scene_windows
 
-ray = pytest.importorskip("ray", reason="Ray is the [scale] extra; make test installs it")
 pytestmark = pytest.mark.slow
 NAMES = ("cv", "cv3", "cv-spread", "sfmgnet-onnx")
 
