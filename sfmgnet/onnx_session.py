@@ -74,9 +74,13 @@ def optimized_session(model_path: Path, model_sha256: str, options: ort.SessionO
         logger.info("no cache for the optimised graph (%s): optimising in memory", error)
         return ort.InferenceSession(str(model_path), options, providers=providers)
     options.optimized_model_filepath = partial
+    # ORT warns that a graph optimised past "extended" may hold this CPU's own layouts: the
+    # cache key has the CPU in it, so the warning says nothing new (errors still show).
+    severity, options.log_severity_level = options.log_severity_level, 3
     try:
         session = ort.InferenceSession(str(model_path), options, providers=providers)
         os.replace(partial, cached)
     finally:
+        options.log_severity_level = severity
         Path(partial).unlink(missing_ok=True)
     return session
