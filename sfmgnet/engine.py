@@ -348,9 +348,10 @@ class Engine:
             _check_scene(i, scene, self.window_steps)
         if parallel and self._pool is not None and len(scenes) > 1 and all(
                 self.compiled.holds(*_scene_size(s)) for s in scenes):
-            # A planner's variants (candidate plans, modes) are a few small scenes: each runs
-            # compiled on its own, parallel_calls at a time, each call in a context of its
-            # own, instead of all of them padded into ONNX Runtime calls (docs/benchmarks.md).
+            # Scenes that each fit a bucket (a planner's variants: candidate plans, modes; a
+            # batch of small scenes) run compiled one a call, parallel_calls at a time, each
+            # call in a context of its own: faster here than padding them into ONNX Runtime
+            # calls from 3 scenes to 50 (docs/benchmarks.md).
             chunks = [[i] for i in range(len(scenes))]
         else:
             chunks = chunk_scenes([scene.n_agents for scene in scenes],
