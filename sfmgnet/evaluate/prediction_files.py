@@ -74,8 +74,11 @@ def trajnet_predictions(windows: WindowBatch, prediction: Prediction,
                                     np.zeros((len(rows), HORIZON_STEPS, 2))], axis=1)
         known = np.concatenate([windows.history_mask[entry, rows],
                                 np.zeros((len(rows), HORIZON_STEPS), bool)], axis=1)
-        scene = TrajnetScene(first_scene_id + len(out), int(ids[0]), frames, ids, positions,
-                             known, 1.0 / ANNOTATION_STEP_S)
+        # The scene starts at its first annotated frame (a window in a recording's first
+        # 2.8 s starts before the file does).
+        first = int(np.argmax(known.any(axis=0)))
+        scene = TrajnetScene(first_scene_id + len(out), int(ids[0]), frames[first:], ids,
+                             positions[:, first:], known[:, first:], 1.0 / ANNOTATION_STEP_S)
         out.append(TrajnetPrediction(scene, ids, prediction.positions[entry, rows],
                                      frames[OBSERVED_STEPS:]))
     return out

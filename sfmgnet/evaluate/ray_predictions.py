@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sfmgnet.evaluate.predictors import Prediction, Predictor
-from sfmgnet.evaluate.windows import WindowBatch
+from sfmgnet.evaluate.windows import HORIZON_STEPS, WindowBatch
 
 logger = logging.getLogger(__name__)
 
@@ -157,6 +157,10 @@ class RayScoring:
         rows = [{"block": k, "windows": pickle.dumps(
             scenes[b.scene].select(np.arange(b.start, b.stop)), protocol=pickle.HIGHEST_PROTOCOL)}
             for k, b in enumerate(blocks)]
+        if not rows:  # nothing to predict: every scene is empty
+            return {name: dict(_gathered(name, spec.names, windows, [], {}))
+                    for name, windows in scenes.items()}
+        pool = min(pool, len(rows))  # no actor without a block to predict
         dataset = ray.data.from_items(rows, override_num_blocks=len(rows))
         mapped = dataset.map_batches(
             BlockPredictor, fn_constructor_kwargs={"spec": spec.absolute()},
@@ -170,16 +174,21 @@ class RayScoring:
         missing = sorted(set(range(len(blocks))) - set(found))
         if missing:
             raise RuntimeError(f"Ray returned no predictions for blocks {missing[:5]}")
-        return {name: dict(_gathered(name, spec.names, blocks, found)) for name in scenes}
+        return {name: dict(_gathered(name, spec.names, windows, blocks, found))
+                for name, windows in scenes.items()}
 
 
-def _gathered(scene: str, names: Sequence[str], blocks: list[Block],
+def _gathered(scene: str, names: Sequence[str], windows: WindowBatch, blocks: list[Block],
               found: Mapping[int, Mapping[str, tuple[np.ndarray, np.ndarray | None]]]
               ) -> Iterator[tuple[str, Prediction]]:
-    """Each predictor's prediction of ``scene``, its blocks joined in entry order."""
+    """Each predictor's prediction of ``scene`` (its ``windows``), its blocks joined in entry
+    order; a scene without entries gets empty positions."""
     mine = sorted((b.start, k) for k, b in enumerate(blocks) if b.scene == scene)
     for name in names:
         parts = [found[k][name] for _, k in mine]
+        if not parts:
+            yield name, Prediction(np.zeros((0, windows.agent_mask.shape[1], HORIZON_STEPS, 2)))
+            continue
         covariance = (None if any(c is None for _, c in parts)
                       else np.concatenate([c for _, c in parts]))
         yield name, Prediction(np.concatenate([p for p, _ in parts]), covariance=covariance)
@@ -188,24 +197,27 @@ def _gathered(scene: str, names: Sequence[str], blocks: list[Block],
 @dataclass(frozen=True)
 class GatheredPredictor:
     """A predictor whose predictions were made elsewhere (on Ray): the harness scores them
-    with the same code as a local predictor's."""
+    with the same code as a local predictor's. It answers for the very window batches it was
+    made for (by identity: a scene's name in the caller's mapping need not be its
+    ``WindowBatch.scene``, e.g. the synthetic crowd's noisy copy)."""
 
     name: str
+    scenes: Mapping[str, WindowBatch]
     by_scene: Mapping[str, Prediction]
 
     def predict(self, windows: WindowBatch) -> Prediction:
-        prediction = self.by_scene[windows.scene]
-        if len(prediction.positions) != windows.n_scenes:
-            raise ValueError(f"{self.name}: {len(prediction.positions)} entries gathered for "
-                             f"{windows.scene}'s {windows.n_scenes}")
-        return prediction
+        name = next((n for n, w in self.scenes.items() if w is windows), None)
+        if name is None:
+            raise ValueError(f"{self.name}: no prediction was gathered for these windows "
+                             f"({windows.scene}, {windows.n_scenes} entries)")
+        return self.by_scene[name]
 
 
 def gathered_predictors(scenes: Mapping[str, WindowBatch], spec: PredictorSpec,
                         scoring: RayScoring) -> list[Predictor]:
     """``spec``'s predictors, each answering from what ``scoring`` predicted on Ray."""
     predicted = scoring.predict(scenes, spec)
-    return [GatheredPredictor(name, {scene: predicted[scene][name] for scene in scenes})
+    return [GatheredPredictor(name, scenes, {scene: predicted[scene][name] for scene in scenes})
             for name in spec.names]
 
 

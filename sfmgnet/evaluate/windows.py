@@ -98,10 +98,13 @@ def build_windows(recording: Recording, scene: str = "", with_future: bool = Tru
     """Every protocol window of one recording, grouped by start frame.
 
     ``with_future`` False: the observation windows of a recording to predict, not score
-    (``sfmgnet score``): at every start frame, everyone annotated at the last two of the 8
-    observed steps is a target, the future is empty (its mask all False).
+    (``sfmgnet score``): at every annotated frame as "now" (the first 2.8 s of a recording
+    included, where the start frame precedes the file's first), everyone annotated there and
+    one step before is a target, the future is empty (its mask all False).
     """
     steps_wanted = PROTOCOL_STEPS if with_future else OBSERVED_STEPS
+    # Each frame of the file is a window's first step, or (observation windows) its last.
+    first_step = 0 if with_future else 1 - OBSERVED_STEPS
     tracks = recording.tracks
     frames = np.unique(tracks.frame)
     ids = np.unique(tracks.agent_id)
@@ -113,7 +116,8 @@ def build_windows(recording: Recording, scene: str = "", with_future: bool = Tru
     position[frame_index, id_index] = tracks.position
 
     # step_index[i, k]: index of frame frames[i] + k·stride, or −1 if no annotation has it.
-    wanted = frames[:, None] + tracks.frame_stride * np.arange(steps_wanted)[None, :]
+    wanted = frames[:, None] + tracks.frame_stride * (first_step
+                                                      + np.arange(steps_wanted)[None, :])
     step_index = np.searchsorted(frames, wanted)
     found = step_index < len(frames)
     found[found] = frames[step_index[found]] == wanted[found]
@@ -150,7 +154,7 @@ def build_windows(recording: Recording, scene: str = "", with_future: bool = Tru
     return WindowBatch(
         scene=scene,
         recording=np.full(n_scenes, recording.name),
-        start_frame=frames[starts],
+        start_frame=frames[starts] + first_step * tracks.frame_stride,
         agent_id=np.where(agent_mask, ids[columns], -1),
         agent_mask=agent_mask,
         history=pos[:, :, :OBSERVED_STEPS],

@@ -82,6 +82,17 @@ def test_evaluate_and_score_cli_with_ray_equal_without(local_ray, data_root, tmp
     assert "on Ray local" in capsys.readouterr().out
 
 
+def test_an_empty_scene_beside_others_gets_empty_predictions(local_ray, scenes):
+    some = {"empty": scenes["zara01"].select(np.arange(0)),
+            "few": scenes["zara01"].select(np.arange(5))}
+    (remote,) = gathered_predictors(some, PredictorSpec(("cv",)), RayScoring("local", 2, 2))
+    slots = some["empty"].agent_mask.shape[1]
+    assert remote.predict(some["empty"]).positions.shape == (0, slots, 12, 2)
+    (local,), _ = build_predictors(["cv"])
+    np.testing.assert_array_equal(remote.predict(some["few"]).positions,
+                                  local.predict(some["few"]).positions)
+
+
 def test_ray_refuses_what_it_does_not_predict(data_root, capsys):
     assert main(["evaluate", "--data-root", str(data_root), "--scenes", "zara01",
                  "--predictors", "cv", "--modes", "3", "--ray", "local"]) == 1

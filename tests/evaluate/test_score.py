@@ -44,14 +44,16 @@ def test_score_a_tracks_file_as_trajnet(tmp_path: Path, capsys):
     lines = [json.loads(line) for line in (tmp_path / "out.ndjson").read_text().splitlines()]
     scenes = [r["scene"] for r in lines if "scene" in r]
     tracks = [r["track"] for r in lines if "track" in r]
-    # Start frames 0..110 in steps of 10: the last two observed steps exist from start 0 to 40.
-    assert len(scenes) == 2 * 5
+    # Every frame from the second on is a "now" of both walkers (two observations suffice),
+    # the first 2.8 s of the file included.
+    assert len(scenes) == 2 * 11
     assert len(tracks) == len(scenes) * 2 * 12
+    assert scenes[0]["s"] == 0 and scenes[0]["e"] == 130
     first = [t for t in tracks if t["scene_id"] == 0 and t["p"] == scenes[0]["p"]]
-    assert [t["f"] for t in first] == list(range(80, 200, 10))
-    # cv of a walker at 0.5 m a step: 0.5 m further each predicted step.
-    assert first[0]["x"] == pytest.approx(0.5 * 8 + scenes[0]["p"])
-    assert "10 targets of 5 start frames" in capsys.readouterr().out
+    assert [t["f"] for t in first] == list(range(20, 140, 10))
+    # cv of a walker at 0.5 m a step, seen at frames 0 and 10: 0.5 m further each step.
+    assert first[0]["x"] == pytest.approx(1.0 + scenes[0]["p"])
+    assert "22 targets of 11 start frames" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
