@@ -17,14 +17,15 @@ from sfmgnet.cli.common import (
     data_root_of,
     name_list,
 )
+from sfmgnet.contract import GOAL_SOURCES
 from sfmgnet.model_card import SHIPPED_MODEL
 
 logger = logging.getLogger("sfmgnet")
 
 
 def observed_scenes(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, dict[str, int]]]:
-    """The observation windows of every ``--scenes`` scene and ``--tracks`` file, and each
-    scene's frames per 0.4 s step by recording."""
+    """The observation windows (every frame as now) of every ``--scenes`` scene and
+    ``--tracks`` file, and each scene's frames per 0.4 s step by recording."""
     from sfmgnet.data import SceneUnavailableError, load_scene
     from sfmgnet.data.base import Recording, Scene
     from sfmgnet.data.opentraj_files import read_tracks
@@ -98,7 +99,7 @@ def cmd_score(args: argparse.Namespace) -> None:
         for name, windows in scenes.items():
             found += trajnet_predictions(windows, predicted[name], strides[name], len(found))
         write_predictions(args.out, found)
-    print(f"{targets} targets of {sum(w.n_scenes for w in scenes.values())} start frames in "
+    print(f"{targets} targets at {sum(w.n_scenes for w in scenes.values())} frames of "
           f"{', '.join(scenes)} predicted by {args.predictor} in {seconds:.1f} s "
           f"({targets / max(seconds, 1e-9):.0f} targets/s"
           f"{', on Ray ' + args.ray if args.ray else ''}) -> {args.out}")
@@ -122,9 +123,10 @@ def register(commands: Any) -> None:
     """Add ``score`` to ``commands`` (argparse subparsers)."""
     score = commands.add_parser(
         "score", help="predict recordings without a future (Parquet or Trajnet++ out)",
-        description="At every start frame of each recording, everyone annotated at the last "
-                    "two of 8 observed 0.4 s steps is predicted 12 steps ahead by one "
-                    "predictor; written as Parquet (one row per target and step, with the "
+        description="At every annotated frame of each recording as now (its first 2.8 s "
+                    "included), everyone annotated then and one 0.4 s step before is "
+                    "predicted 12 steps ahead from up to 8 observed steps by one predictor; "
+                    "written as Parquet (one row per target and step, with the "
                     "spread where the predictor states one) or Trajnet++'s submission format "
                     "(.ndjson), in the order a single process gives them, with or without "
                     "--ray.",
@@ -138,7 +140,7 @@ def register(commands: Any) -> None:
                             "frame stride is inferred); each file a scene named by its stem")
     score.add_argument("--predictor", default="sfmgnet-onnx",
                        help="a predictor name of `sfmgnet evaluate`")
-    score.add_argument("--goal-source", default=None,
+    score.add_argument("--goal-source", choices=GOAL_SOURCES, default=None,
                        help="goal direction of the sfmgnet* predictors (default: the card's)")
     score.add_argument("--model", type=Path, default=Path("models/sfmgnet.pt"))
     score.add_argument("--onnx-model", type=Path, default=SHIPPED_MODEL)

@@ -53,7 +53,7 @@ def test_score_a_tracks_file_as_trajnet(tmp_path: Path, capsys):
     assert [t["f"] for t in first] == list(range(20, 140, 10))
     # cv of a walker at 0.5 m a step, seen at frames 0 and 10: 0.5 m further each step.
     assert first[0]["x"] == pytest.approx(1.0 + scenes[0]["p"])
-    assert "22 targets of 11 start frames" in capsys.readouterr().out
+    assert "22 targets at 11 frames of robot_log" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
