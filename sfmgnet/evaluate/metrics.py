@@ -142,14 +142,13 @@ TARGETS_PER_CHUNK = 4096
 
 def boxes_within(primary_low: np.ndarray, primary_high: np.ndarray, low: np.ndarray,
                  high: np.ndarray, distance_m: float) -> np.ndarray:
-    """(N, K) whether each of N primary boxes comes within ``distance_m`` of each of its K boxes
-    along both axes: two points of these boxes can be no closer otherwise.
+    """(N, K) whether each primary box comes within ``distance_m`` of its box along both axes:
+    two points of these boxes can be no closer otherwise.
 
     Args:
-        primary_low, primary_high: (N, 2) or (N, K, 2) corners [m]; low, high: (N, K, 2) [m].
+        primary_low, primary_high: (N, K, 2) corners [m], or (N, 1, 2) for one primary box
+            against K; low, high: (N, K, 2) [m].
     """
-    if primary_low.ndim == 2:
-        primary_low, primary_high = primary_low[:, None], primary_high[:, None]
     reach = distance_m + _BOX_SLACK_M
     apart = (low > primary_high + reach) | (primary_low > high + reach)
     return ~(apart[..., 0] | apart[..., 1])
@@ -224,13 +223,13 @@ def trajnet_collision_rates(positions: np.ndarray, future: np.ndarray, future_ma
         not_self = np.arange(n_agents)[None] != r[:, None]  # (N, A)
         predicted = agent_mask[s] & not_self
         has_other[chunk] = predicted.any(axis=1)
-        low, high = primary_box[0][chunk], primary_box[1][chunk]
+        low, high = primary_box[0][chunk, None], primary_box[1][chunk, None]  # (N, 1, 2)
         for hit, (other_low, other_high), paths, known, allowed in (
                 (hit1, predicted_box, positions, all_steps, predicted),
                 (hit2, true_box, future, future_mask, not_self)):
-            pair, other = np.nonzero(boxes_within(low, high, other_low[s], other_high[s], reach)
+            pair, agent = np.nonzero(boxes_within(low, high, other_low[s], other_high[s], reach)
                                      & allowed)
-            target, agent = s[pair], other
+            target = s[pair]
             collided = trajnet_pair_collisions(positions[target, r[pair]], paths[target, agent],
                                                known[target, agent])
             hit[start + pair[collided]] = True

@@ -124,10 +124,11 @@ def build_windows(recording: Recording, scene: str = "", with_future: bool = Tru
     step_index = np.where(found, step_index, 0)
     # annotated[i, k, a]: agent a is annotated k steps after start frame i.
     annotated = present[step_index] & found[:, :, None]
-    target = (annotated.all(axis=1) if with_future else
-              annotated[:, OBSERVED_STEPS - MIN_HISTORY_STEPS:].all(axis=1))
+    # In a window's scene: annotated at the last MIN_HISTORY_STEPS observed steps.
+    joins = annotated[:, OBSERVED_STEPS - MIN_HISTORY_STEPS:OBSERVED_STEPS].all(axis=1)
+    target = annotated.all(axis=1) if with_future else joins
     starts = np.flatnonzero(target.any(axis=1))
-    in_scene = annotated[starts][:, OBSERVED_STEPS - MIN_HISTORY_STEPS:OBSERVED_STEPS].all(axis=1)
+    in_scene = joins[starts]
     n_agents = int(in_scene.sum(axis=1).max()) if len(starts) else 0
     # The first n_agents agents present in each scene, in id order (stable sort keeps it).
     columns = np.argsort(~in_scene, axis=1, kind="stable")[:, :n_agents]
