@@ -15,7 +15,8 @@ from model_export.onnx_export import OPSET, RolloutGraph, export_rollout
 from model_export.parity import compare, random_batches
 from sfmgnet.config import GoalConfig
 from sfmgnet.contract import DEFAULT_GOAL_SOURCE
-from sfmgnet.engine import Engine, file_sha256, input_chunks
+from sfmgnet.engine import Engine, file_sha256
+from sfmgnet.engine_batching import input_chunks
 from sfmgnet.engine_contract import contract_description
 from sfmgnet.evaluate.graph_predictor import network_inputs
 from sfmgnet.evaluate.modes import load_mode_calibration, modes_path_for

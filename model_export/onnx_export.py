@@ -41,7 +41,8 @@ OPSET = 17
 
 class RolloutGraph(nn.Module):
     """The exported function: (window, agent_mask, goal, group_id, segments, segment_mask,
-    circles, circle_mask, module_mask, plan, plan_mask) → (positions, velocities, forces).
+    circles, circle_mask, module_mask, plan, plan_mask, noise_history) → (positions,
+    velocities, forces, noise_sums, noise_ratio).
 
     ``evaluate_every``: internal 0.1 s steps per network evaluation (see
     :func:`sfmgnet.nn.rollout.network_rollout`); a graph's card records it.
@@ -56,14 +57,15 @@ class RolloutGraph(nn.Module):
 
     def forward(self, window: Tensor, agent_mask: Tensor, goal: Tensor, group_id: Tensor,
                 segments: Tensor, segment_mask: Tensor, circles: Tensor, circle_mask: Tensor,
-                module_mask: Tensor, plan: Tensor, plan_mask: Tensor
-                ) -> tuple[Tensor, Tensor, Tensor]:
+                module_mask: Tensor, plan: Tensor, plan_mask: Tensor, noise_history: Tensor
+                ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         result = network_rollout(self.net, window, agent_mask, goal, group_id,
                                  Obstacles(segments, segment_mask, circles, circle_mask),
                                  module_mask, self.params,
                                  evaluate_every=self.evaluate_every, plan=plan,
-                                 plan_mask=plan_mask)
-        return result.positions, result.velocities, result.forces
+                                 plan_mask=plan_mask, noise_history=noise_history)
+        noise_sums, noise_ratio = self.net.noise_estimate(window, noise_history)
+        return result.positions, result.velocities, result.forces, noise_sums, noise_ratio
 
 
 def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int,
@@ -105,6 +107,9 @@ def example_inputs(n_scenes: int, n_agents: int, n_segments: int, n_circles: int
         "module_mask": np.ones(4, dtype=np.float64),
         "plan": plan.astype(np.float64),
         "plan_mask": rng.random((n_scenes, n_agents)) < 0.2,
+        # Sums of an earlier snapshot or none: about what a few walkers' tracks give.
+        "noise_history": np.where(rng.random((n_scenes, 1)) < 0.5, 0.0,
+                                  rng.uniform(0.0, 0.05, (n_scenes, 1)) * [1.0, -0.2]),
     }
 
 
@@ -116,7 +121,7 @@ def graph_for_card(card: ModelCard) -> RolloutGraph:
 
 
 def torch_outputs(graph: RolloutGraph, inputs: dict[str, np.ndarray]
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  ) -> tuple[np.ndarray, ...]:
     """The torch model's outputs on graph-format inputs (the parity reference)."""
     with torch.no_grad():
         outputs = graph(*(torch.from_numpy(inputs[name]) for name in INPUT_NAMES))

@@ -16,16 +16,19 @@ from sfmgnet.engine_contract import WINDOW_STEPS
 def compare(graph: RolloutGraph, engine: Engine, batches: Iterable[dict[str, np.ndarray]]
             ) -> dict[str, Any]:
     """Largest |ORT − torch| over real agents of every batch: positions [m], velocities
-    [m/s], forces [m/s²]."""
-    worst = {"positions_m": 0.0, "velocities_mps": 0.0, "forces_mps2": 0.0}
+    [m/s], forces [m/s²]; and over every scene: the noise sums [m²] and ratio."""
+    worst = {"positions_m": 0.0, "velocities_mps": 0.0, "forces_mps2": 0.0,
+             "noise_sums_m2": 0.0, "noise_ratio": 0.0}
     scenes = agents = 0
     for batch in batches:
         reference = torch_outputs(graph, batch)
         outputs = engine.run_padded(batch)
         real = batch["agent_mask"]
         for key, ref, out in zip(worst, reference, outputs, strict=True):
+            per_agent = key not in ("noise_sums_m2", "noise_ratio")
             if real.any():
-                worst[key] = max(worst[key], float(np.abs(ref[real] - out[real]).max()))
+                difference = ref[real] - out[real] if per_agent else ref - out
+                worst[key] = max(worst[key], float(np.abs(difference).max()))
         scenes += real.shape[0]
         agents += int(real.sum())
     return {**worst, "scenes": scenes, "agents": agents}

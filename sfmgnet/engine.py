@@ -8,9 +8,8 @@ thread counts, warms up, and pads and batches many scenes into few calls.
 from __future__ import annotations
 
 import logging
-import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ import onnxruntime as ort
 
 from sfmgnet.contract import HORIZON_STEPS, MODULE_NAMES, PREDICTED_FORCES
 from sfmgnet.cpus import allowed_cpus, set_thread_cpus, usable_cpus
+from sfmgnet.engine_batching import chunk_scenes
 from sfmgnet.engine_compiled import CompiledRollout
 from sfmgnet.engine_contract import (
     INPUT_NAMES,
@@ -59,6 +59,9 @@ class SceneInput:
         mode_copy: the scene is one of several futures (its agents head for a mode's goal):
             its covariances are the card's ``spread.mode_variance_scale`` times the single
             future's function.
+        noise_history: (2,) second-difference sums [m²] of tracks seen before this scene
+            (earlier predictions' ``noise_sums`` added up: a session's), pooled into the
+            velocity filter's noise ratio (None: the scene's own tracks alone).
     """
 
     window: np.ndarray
@@ -69,6 +72,7 @@ class SceneInput:
     plan: np.ndarray | None = None
     plan_mask: np.ndarray | None = None
     mode_copy: bool = False
+    noise_history: np.ndarray | None = None
 
     @property
     def n_agents(self) -> int:
@@ -79,12 +83,17 @@ class SceneInput:
 class ScenePrediction:
     """positions (A, 12, 2) [m], velocities (A, 12, 2) [m/s] and forces (A, 12, 5, 2) [m/s²]
     in ``contract.PREDICTED_FORCES`` order, every 0.4 s; covariance (A, 12, 3) σxx, σxy, σyy
-    of each position [m²] where the card has a spread (sfmgnet.uncertainty), else None."""
+    of each position [m²] where the card has a spread (sfmgnet.uncertainty), else None;
+    noise_sums (2,) the scene's own second-difference sums [m²] (what a session adds to the
+    ``noise_history`` of its later scenes) and noise_ratio the velocity filter's λ (None: not
+    computed by this caller)."""
 
     positions: np.ndarray
     velocities: np.ndarray
     forces: np.ndarray
     covariance: np.ndarray | None = None
+    noise_sums: np.ndarray | None = None
+    noise_ratio: float | None = None
 
 
 def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
@@ -97,6 +106,8 @@ def _check_scene(index: int, scene: SceneInput, window_steps: int) -> None:
     if scene.plan is not None:
         expected["plan"] = (a, HORIZON_STEPS, 2)
         expected["plan_mask"] = (a,)
+    if scene.noise_history is not None:
+        expected["noise_history"] = (2,)
     for name, shape in expected.items():
         value = np.asarray(getattr(scene, name))
         if value.shape != shape:
@@ -129,6 +140,7 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
         "module_mask": np.asarray(module_mask, np.float64),
         "plan": np.zeros((n, a, HORIZON_STEPS, 2), np.float64),
         "plan_mask": np.zeros((n, a), bool),
+        "noise_history": np.zeros((n, 2), np.float64),
     }
     for i, scene in enumerate(scenes):
         k = scene.n_agents
@@ -140,6 +152,8 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
         if scene.plan is not None and scene.plan_mask is not None:
             batch["plan"][i, :k] = scene.plan
             batch["plan_mask"][i, :k] = scene.plan_mask
+        if scene.noise_history is not None:
+            batch["noise_history"][i] = scene.noise_history
         if scene.segments is not None and len(scene.segments):
             batch["segments"][i, :len(scene.segments)] = scene.segments
             batch["segment_mask"][i, :len(scene.segments)] = True
@@ -149,52 +163,13 @@ def _padded(scenes: Sequence[SceneInput], module_mask: Sequence[float]) -> dict[
     return batch
 
 
-#: A batch smaller than this many agents per thread is not split (a few ms of work).
-MIN_CHUNK_AGENTS = 64
-
-
-def input_chunks(inputs: dict[str, np.ndarray], scenes_per_chunk: int
-                 ) -> Iterator[dict[str, np.ndarray]]:
-    """Graph-format inputs of many scenes, ``scenes_per_chunk`` scenes at a time (the module
-    mask, which has no scene axis, shared by every chunk)."""
-    n_scenes = len(inputs["window"])
-    for start in range(0, n_scenes, scenes_per_chunk):
-        yield {k: (v if k == "module_mask" else v[start:start + scenes_per_chunk])
-               for k, v in inputs.items()}
-
-
+#: Outputs with an agent axis (the others have one value per scene).
+_PER_AGENT_OUTPUTS = frozenset(name for name, (shape, _, _) in OUTPUTS.items()
+                               if shape.startswith("S, A"))
 def _scene_size(scene: SceneInput) -> tuple[int, int, int]:
     """(agents, segments, circles) of ``scene``."""
     return (scene.n_agents, 0 if scene.segments is None else len(scene.segments),
             0 if scene.circles is None else len(scene.circles))
-
-
-def chunk_scenes(n_agents: Sequence[int], parallel_calls: int, max_batch_agents: int
-                 ) -> list[list[int]]:
-    """The scenes (by index, with ``n_agents`` each) grouped into padded engine calls.
-
-    Scenes go in order of size, so that a call pads little, in as many calls as use
-    ``parallel_calls`` threads in full rounds (none for less than ``MIN_CHUNK_AGENTS`` agents
-    a thread), each call with an equal share of the agents: 25 scenes of 20 agents on two
-    threads are 13 + 12, where filling calls up to half the agents gave 12 + 12 + 1 and the
-    last scene paid a call's fixed cost alone. No call pads to more than ``max_batch_agents``
-    agents, unless a single scene is larger.
-    """
-    order = sorted(range(len(n_agents)), key=n_agents.__getitem__)
-    total = sum(n_agents)
-    threads = max(1, min(parallel_calls, math.ceil(total / MIN_CHUNK_AGENTS)))
-    n_calls = threads * max(1, math.ceil(total / (threads * max_batch_agents)))
-    chunks: list[list[int]] = [[]]
-    done = 0
-    for i in order:
-        # Sorted by size, so the scene joining a call is its largest: it sets the padding.
-        if chunks[-1] and (len(chunks[-1]) + 1) * n_agents[i] > max_batch_agents:
-            chunks.append([])
-        chunks[-1].append(i)
-        done += n_agents[i]
-        if done * n_calls >= len(chunks) * total:  # this call has its share
-            chunks.append([])
-    return [chunk for chunk in chunks if chunk]
 
 
 class Engine:
@@ -284,8 +259,9 @@ class Engine:
         return time.perf_counter() - started
 
     def run_padded(self, batch: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-        """The graph on an already padded batch: (positions, velocities, forces), compiled
-        where one scene fits a bucket, else in ONNX Runtime."""
+        """The graph on an already padded batch: its outputs in ``OUTPUT_NAMES`` order
+        (positions, velocities, forces, noise_sums, noise_ratio), compiled where one scene fits
+        a bucket, else in ONNX Runtime."""
         bucket = self.compiled.bucket_for(batch) if self.compiled.available else None
         if bucket is not None:
             self.path_calls["compiled"] += 1
@@ -308,8 +284,8 @@ class Engine:
         pairwise work grows with the padded count), the calls ``parallel_calls`` at a time.
 
         Returns:
-            (positions, velocities, forces) in the inputs' own (S, A) layout; padding rows are
-            zero.
+            The outputs in ``OUTPUT_NAMES`` order in the inputs' own (S, A) layout; padding
+            rows are zero.
         """
         agent_mask = inputs["agent_mask"]
         n_scenes, n_slots = agent_mask.shape
@@ -333,8 +309,11 @@ class Engine:
         for scenes, slots, parts in outputs:
             real = agent_mask[scenes[:, None], slots]
             rows = np.broadcast_to(scenes[:, None], slots.shape)
-            for full, part in zip(results, parts, strict=True):
-                full[rows[real], slots[real]] = part[real]
+            for full, part, name in zip(results, parts, OUTPUT_NAMES, strict=True):
+                if name in _PER_AGENT_OUTPUTS:
+                    full[rows[real], slots[real]] = part[real]
+                else:  # one value per scene
+                    full[scenes] = part
         return results
 
     def predict(self, scenes: Sequence[SceneInput], module_mask: Sequence[float] = ALL_MODULES_ON,
@@ -359,18 +338,19 @@ class Engine:
 
         def run(chunk: list[int]) -> tuple[np.ndarray, ...]:
             batch = _padded([scenes[i] for i in chunk], module_mask)
-            positions, velocities, forces = self.run_padded(batch)
-            return positions, velocities, forces, self._chunk_covariance(
-                batch["window"], positions, [scenes[i].mode_copy for i in chunk])
+            outputs = self.run_padded(batch)
+            return (*outputs, self._chunk_covariance(batch["window"], outputs[0],
+                                                     [scenes[i].mode_copy for i in chunk]))
 
         outputs = self._map_calls(run, chunks, parallel)
         results: list[ScenePrediction | None] = [None] * len(scenes)
-        for chunk, (positions, velocities, forces, covariance) in zip(chunks, outputs,
-                                                                      strict=True):
+        for chunk, (positions, velocities, forces, noise_sums, noise_ratio, covariance) in zip(
+                chunks, outputs, strict=True):
             for j, i in enumerate(chunk):
                 k = scenes[i].n_agents
                 results[i] = ScenePrediction(positions[j, :k], velocities[j, :k], forces[j, :k],
-                                             None if covariance is None else covariance[j, :k])
+                                             None if covariance is None else covariance[j, :k],
+                                             noise_sums[j], float(noise_ratio[j]))
         return results  # type: ignore[return-value]
 
     def _chunk_covariance(self, window: np.ndarray, positions: np.ndarray,

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from sfmgnet.engine_contract import INPUT_NAMES, INPUTS
+from sfmgnet.engine_contract import INPUT_NAMES, INPUTS, OUTPUTS
 from sfmgnet.hashing import file_sha256
 
 logger = logging.getLogger(__name__)
@@ -31,6 +31,8 @@ _PAD = {"window": 0.0, "agent_mask": False, "goal": 0.0, "group_id": -1, "segmen
         "plan_mask": False}
 #: The axis letter each padded input is padded along (its second, in the contract).
 _PADDED_AXIS = {name: INPUTS[name][0].split(", ")[1] for name in _PAD}
+#: Per output, whether it has an agent axis to cut the padding off (else one value a scene).
+_AGENT_AXIS = tuple(shape.startswith("S, A") for shape, _, _ in OUTPUTS.values())
 
 
 @dataclass(frozen=True)
@@ -122,7 +124,8 @@ class CompiledRollout:
         return next((b for b in self.buckets if b.fits(*shape)), None)
 
     def run(self, bucket: Bucket, batch: Mapping[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-        """(positions, velocities, forces) of the one scene of ``batch``, run in ``bucket``."""
+        """The graph's outputs (``OUTPUT_NAMES`` order) for the one scene of ``batch``, run in
+        ``bucket``."""
         n_agents = batch["window"].shape[1]
         sizes = {"A": bucket.agents, "M": bucket.segments, "C": bucket.circles}
         # Each input is padded along its second axis, the contract's A, M or C.
@@ -134,4 +137,5 @@ class CompiledRollout:
             outputs = function(*arguments)
         finally:
             bucket.free.put(function)
-        return tuple(np.asarray(output)[:, :n_agents] for output in outputs)
+        return tuple(np.asarray(output)[:, :n_agents] if per_agent else np.asarray(output)
+                     for output, per_agent in zip(outputs, _AGENT_AXIS, strict=True))

@@ -3,7 +3,8 @@ the service all read this one definition).
 
 Shapes use the axis letters of :mod:`sfmgnet.contract`; S, A, M and C are dynamic. A = 1,
 fewer than nine neighbours, M = C = 0, one group holding everyone and a group of one are all
-valid inputs; so is a plan_mask of all False (no plans: the one graph serves both).
+valid inputs; so is a plan_mask of all False (no plans: the one graph serves both), and a
+noise_history of zeros (a stateless request: the scene's own tracks alone).
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ INPUTS: Final = {
              "(a robot's own plan) [m]; any value elsewhere"),
     "plan_mask": ("S, A", "bool", "True for agents that move along their plan instead of "
                                   "being predicted"),
+    "noise_history": ("S, 2", "float64",
+                      "second-difference sums (lag 0, lag 1) of 2.8 s tracks seen before this "
+                      "scene (earlier noise_sums), pooled into the velocity filter's noise "
+                      "ratio; zeros for none [m²]"),
 }
 #: name → (shape, dtype, meaning), in the graph's output order.
 OUTPUTS: Final = {
@@ -53,6 +58,12 @@ OUTPUTS: Final = {
                    "velocities at the same instants [m/s]"),
     "forces": (f"S, A, {HORIZON_STEPS}, {len(PREDICTED_FORCES)}, 2", "float64",
                f"accelerations {', '.join(PREDICTED_FORCES)} at the start of each step [m/s²]"),
+    "noise_sums": ("S, 2", "float64",
+                   "the scene's own second-difference sums (lag 0, lag 1) over its agents' "
+                   "observed tracks, to pool into a later scene's noise_history [m²]"),
+    "noise_ratio": ("S", "float64",
+                    "the noise ratio λ = σ²/q the velocity filter used (0 for a graph "
+                    "without one)"),
 }
 INPUT_NAMES: Final = tuple(INPUTS)
 OUTPUT_NAMES: Final = tuple(OUTPUTS)
@@ -62,6 +73,7 @@ DYNAMIC_AXES: Final = {
     **{name: {0: "S", 1: "A"} for name in ("window", "agent_mask", "goal", "group_id",
                                            "plan", "plan_mask", "positions", "velocities",
                                            "forces")},
+    "noise_history": {0: "S"}, "noise_sums": {0: "S"}, "noise_ratio": {0: "S"},
     "segments": {0: "S", 1: "M"}, "segment_mask": {0: "S", 1: "M"},
     "circles": {0: "S", 1: "C"}, "circle_mask": {0: "S", 1: "C"},
 }

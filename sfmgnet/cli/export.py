@@ -51,10 +51,18 @@ def cmd_export(args: argparse.Namespace) -> None:
     for name, row in card.parity.items():
         print(f"parity {name}: {row['scenes']} scenes, max |engine - torch| positions "
               f"{row['positions_m']:.2e} m, forces {row['forces_mps2']:.2e} m/s²")
-    worst = max(max(p["positions_m"], p["forces_mps2"]) for p in card.parity.values())
+    worst = max(max(p["positions_m"], p["noise_sums_m2"]) for p in card.parity.values())
     if worst > args.tolerance:
         raise CommandError(f"parity: largest difference {worst:.2e} exceeds --tolerance "
                            f"{args.tolerance:.0e}")
+    # ONNX Runtime computes what torch does to rounding; the compiled code rounds otherwise,
+    # and where a force is discontinuous (the nearest obstacle point jumps from one segment to
+    # another) a rounding difference is a finite jump of that force for one evaluation.
+    for name, row in card.parity.items():
+        bound = args.force_tolerance if name.endswith("_compiled") else args.tolerance
+        if row["forces_mps2"] > bound:
+            raise CommandError(f"parity {name}: forces differ by {row['forces_mps2']:.2e} "
+                               f"m/s², more than {bound:.0e}")
 
 
 def agent_counts(text: str) -> tuple[int, ...]:
@@ -90,7 +98,12 @@ def register(commands: Any) -> None:
                              "card, which the service then uses (default: the training "
                              f"card's, else {DEFAULT_GOAL_SOURCE})")
     export.add_argument("--tolerance", type=positive_float, default=1e-4,
-                        help="largest allowed |ORT - torch| [m and m/s²]")
+                        help="largest allowed |engine - torch| of positions [m] and noise "
+                             "sums [m²], and of ONNX Runtime's forces [m/s²]")
+    export.add_argument("--force-tolerance", type=positive_float, default=1e-2,
+                        help="largest allowed |compiled - torch| of the forces [m/s²]: a "
+                             "force jumps where the nearest obstacle point does, and the "
+                             "compiled code's rounding differs there")
     export.add_argument("--seed", type=int, default=0)
     export.add_argument("--compile-buckets", type=agent_counts, default=(),
                         help="also compile the graph (IREE, generic x86-64) into fixed-shape "

@@ -46,6 +46,7 @@ def network_inputs(windows: WindowBatch, goal_config: GoalConfig, goal_source: s
         "module_mask": np.asarray(ABLATIONS[ablation], np.float64),
         "plan": np.zeros((*windows.agent_mask.shape, HORIZON_STEPS, 2)),
         "plan_mask": np.zeros(windows.agent_mask.shape, bool),
+        "noise_history": np.zeros((windows.n_scenes, 2)),  # stateless: own tracks alone
     }
 
 
@@ -75,9 +76,9 @@ class SFMGNetONNXPredictor:
 
     def run_inputs(self, inputs: dict[str, np.ndarray]) -> Prediction:
         """The rollout of graph-format inputs (:func:`network_inputs`)."""
-        positions, _, forces = self.engine.run_many_padded(inputs)
+        positions, _, forces, noise_sums, _ = self.engine.run_many_padded(inputs)
         return Prediction(positions, forces,
-                          covariance_of(self.spread, inputs["window"], positions))
+                          covariance_of(self.spread, inputs["window"], positions), noise_sums)
 
 
 def covariance_of(spread: SpreadCalibration | None, window: np.ndarray, positions: np.ndarray

@@ -37,12 +37,14 @@ def check_prediction_shape(name: str, positions: np.ndarray, windows: WindowBatc
 class TargetErrors:
     """One predictor's errors on one scene, window by window (in (entry, agent) order), for
     intervals: ``entry`` (N,) the scene entry (start frame) of each window; ``ade``, ``fde``
-    (N,) [m]; ``positions`` (S, A, 12, 2) the whole prediction [m]."""
+    (N,) [m]; ``positions`` (S, A, 12, 2) the whole prediction [m]; ``noise_sums`` (S, 2) its
+    scenes' second-difference sums [m²] (None: the predictor has none)."""
 
     entry: np.ndarray
     ade: np.ndarray
     fde: np.ndarray
     positions: np.ndarray
+    noise_sums: np.ndarray | None = None
 
 
 #: scene → predictor → its :class:`TargetErrors`, filled by :func:`evaluate` when given.
@@ -72,7 +74,7 @@ def evaluate_windows(windows: WindowBatch, predictor: Predictor,
     ade, fde = displacement_errors(prediction.positions, windows.future, windows.target_mask)
     if errors is not None:
         errors[predictor.name] = TargetErrors(np.nonzero(windows.target_mask)[0], ade, fde,
-                                              prediction.positions)
+                                              prediction.positions, prediction.noise_sums)
     valid = np.broadcast_to(windows.agent_mask[:, :, None], prediction.positions.shape[:3])
     result = {
         "ade": float(ade.mean()) if len(ade) else float("nan"),

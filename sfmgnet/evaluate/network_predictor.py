@@ -57,7 +57,10 @@ class SFMGNetPredictor:
         with torch.no_grad():
             result = network_rollout(self.net, x["window"], x["agent_mask"], x["goal"],
                                      x["group_id"], obstacles, x["module_mask"], self.params,
-                                     plan=x["plan"], plan_mask=x["plan_mask"])
+                                     plan=x["plan"], plan_mask=x["plan_mask"],
+                                     noise_history=x["noise_history"])
+            noise_sums, _ = self.net.noise_estimate(x["window"], x["noise_history"])
         positions = result.positions.double().numpy()
         return Prediction(positions, result.forces.double().numpy(),
-                          covariance_of(self.spread, inputs["window"], positions))
+                          covariance_of(self.spread, inputs["window"], positions),
+                          noise_sums.double().numpy())

@@ -27,11 +27,15 @@ class Prediction:
             (goal, obstacle, pedestrian, group, total) at each predicted step, or None.
         covariance: (S, A, 12, 3) float64 σxx, σxy, σyy of each predicted position [m²]
             (sfmgnet.uncertainty), or None: the predictor states no spread.
+        noise_sums: (S, 2) each scene's second-difference sums [m²] (the graph's
+            ``noise_sums``: what a session pools into later scenes' noise statistic), or None:
+            the predictor has no such statistic.
     """
 
     positions: np.ndarray
     forces: np.ndarray | None = None
     covariance: np.ndarray | None = None
+    noise_sums: np.ndarray | None = None
 
 
 class Predictor(Protocol):

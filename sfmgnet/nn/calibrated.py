@@ -138,6 +138,11 @@ class CalibratedSFMGNet(nn.Module):
             **self.kinematics.constants(),
         }
 
+    def noise_estimate(self, window: Tensor, noise_history: Tensor) -> tuple[Tensor, Tensor]:
+        """The scene's second-difference sums (S, 2) [m²] and the noise ratio λ (S,) its start
+        uses (:meth:`NoiseAdaptiveKinematics.noise_estimate`)."""
+        return self.kinematics.noise_estimate(window, noise_history)
+
     def radial_obstacle(self, f: AgentFeatures) -> Tensor:
         """(S, A, 2) net2's force along η_αB: U(d) η_αB with U(d) = net2(d, e_y) · e_y [m/s²]
         (zero where there is no obstacle)."""
@@ -147,10 +152,12 @@ class CalibratedSFMGNet(nn.Module):
         magnitude = self.obstacle(f._replace(obstacle_direction=unit_y))[..., 1:2]
         return magnitude * f.obstacle_direction
 
-    def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
-        """The estimated state of every agent from its window (S, A, 29, 2) [m]; the context
+    def start(self, window: Tensor, dt_s: float, params: SFMGParams,
+              noise_history: Tensor | None = None) -> RolloutStart:
+        """The estimated state of every agent from its window (S, A, 29, 2) [m], the noise
+        ratio pooled with ``noise_history`` (S, 2) [m²] (None: none); the context
         (:class:`CalibratedContext`) carries v⁰ and the estimate itself."""
-        estimate = self.kinematics(window)
+        estimate = self.kinematics(window, noise_history)
         speed = torch.linalg.vector_norm(estimate.velocity, dim=-1)
         max_speed = (1.0 + softplus(self.clamp_margin)) * torch.maximum(
             speed, estimate.desired_speed)

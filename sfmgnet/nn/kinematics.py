@@ -14,15 +14,19 @@ constant-velocity model (position noise σ², velocity random walk q per 0.4 s s
 ratio λ = σ²/q is measured from the scene itself:
 
 - ρ = mean(Δd_k·Δd_(k+1)) / mean(|Δd_k|²), pooled over every agent of the scene (one track's
-  six second differences are too few), and λ̂ = max(−ρ, 0)/4 / (1 + 3ρ/2), the moment estimate
-  under white velocity changes; ρ ≥ 0 (a smooth scene) gives λ̂ = 0, the last displacement;
+  six second differences are too few) and over the sums ``noise_history`` of tracks the caller
+  saw before (a session's earlier snapshots: one person alone gets the scene's estimate;
+  zeros for none), and λ̂ = max(−ρ, 0)/4 / (1 + 3ρ/2), the moment estimate under white
+  velocity changes; ρ ≥ 0 (a smooth scene) gives λ̂ = 0, the last displacement;
 - λ = min(κ λ̂ + λ₀, λ_max) with κ and λ₀ learned: real velocity changes are themselves
   correlated, which biases λ̂ low by a factor that the training scenes calibrate;
 - the filter, started exactly from the first two annotations, gives the position p̂ and the
   velocity v̂ at "now"; the desired speed is v⁰ = q_v |v̂| with a learned factor q_v ∈ (0, 2).
 
-A scene with no usable second differences (everyone padded, still or exactly straight) gets
-λ = λ₀.
+The scene's own two sums (:func:`second_difference_sums`) are an output of the exported graph,
+so a caller that keeps them pools exactly what the graph computes (no second copy of the
+formula). A scene with no usable second differences (everyone padded, still or exactly
+straight) gets λ = λ₀.
 Everything is dot products of the track's own vectors, so the estimate rotates and mirrors with
 the scene, and it is torch only (ONNX-exportable: no Python branching on values). Padded agents
 (zero windows) and the constant-velocity extrapolation before a short track's first
@@ -87,15 +91,27 @@ def annotated_track(window: Tensor) -> Tensor:
     return window[:, :, n - TRACK_WINDOW_STEPS::SIM_STEPS_PER_ANNOTATION]
 
 
-def second_difference_correlation(track: Tensor) -> Tensor:
-    """(S,) ρ: lag-1 over lag-0 mean products of the second differences of every track of a
-    scene (S, A, 8, 2) [m], pooled over its agents; about 0 where they are all far below a
-    centimetre (``SECOND_DIFFERENCE_FLOOR_M2``)."""
+def second_difference_sums(track: Tensor) -> Tensor:
+    """(S, 2): Σ|Δd_k|² and Σ Δd_k·Δd_(k+1) [m²] over the second differences of every track of
+    each scene (S, A, 8, 2) [m] (padded agents and a short track's constant-velocity start add
+    nothing)."""
     d = track[:, :, 1:] - track[:, :, :-1]
     dd = d[:, :, 1:] - d[:, :, :-1]  # (S, A, 6, 2)
     lag0 = (dd * dd).sum(dim=(1, 2, 3))
     lag1 = (dd[:, :, 1:] * dd[:, :, :-1]).sum(dim=(1, 2, 3))
-    return _LAG_TERMS * lag1 / (lag0 + SECOND_DIFFERENCE_FLOOR_M2)
+    return torch.stack([lag0, lag1], dim=-1)
+
+
+def second_difference_correlation(track: Tensor, noise_history: Tensor | None = None
+                                  ) -> Tensor:
+    """(S,) ρ: lag-1 over lag-0 mean products of the second differences of every track of a
+    scene (S, A, 8, 2) [m], pooled over its agents and ``noise_history`` (S, 2), sums of
+    :func:`second_difference_sums` of other 8-annotation tracks [m²] (None: none); about 0
+    where they are all far below a centimetre (``SECOND_DIFFERENCE_FLOOR_M2``)."""
+    sums = second_difference_sums(track)
+    if noise_history is not None:
+        sums = sums + noise_history
+    return _LAG_TERMS * sums[:, 1] / (sums[:, 0] + SECOND_DIFFERENCE_FLOOR_M2)
 
 
 def measured_noise_ratio(correlation: Tensor) -> Tensor:
@@ -143,12 +159,22 @@ class NoiseAdaptiveKinematics(nn.Module):
         self.noise_floor = nn.Parameter(torch.full((1,), softplus_inverse(INITIAL_NOISE_FLOOR)))
         self.desired_speed_factor = nn.Parameter(torch.zeros(1))
 
-    def noise_ratio(self, track: Tensor) -> Tensor:
-        """(S,) λ the filter uses for each scene of tracks (S, A, 8, 2) [m]."""
-        measured = measured_noise_ratio(second_difference_correlation(track))
+    def noise_ratio(self, track: Tensor, noise_history: Tensor | None = None) -> Tensor:
+        """(S,) λ the filter uses for each scene of tracks (S, A, 8, 2) [m], pooled with the
+        second-difference sums ``noise_history`` (S, 2) [m²] of tracks seen before (None:
+        none)."""
+        measured = measured_noise_ratio(second_difference_correlation(track, noise_history))
         ratio = (softplus(self.noise_gain) * measured
                  + softplus(self.noise_floor))
         return torch.clamp(ratio, max=MAX_NOISE_RATIO)
+
+    def noise_estimate(self, window: Tensor, noise_history: Tensor) -> tuple[Tensor, Tensor]:
+        """What a caller keeps and reads of the noise statistic, from each agent's window
+        (S, A, n ≥ 29, 2) [m]: the scene's own second-difference sums (S, 2) [m²], to pool
+        into the ``noise_history`` of later scenes, and the ratio λ (S,) the filter used with
+        ``noise_history`` (S, 2) [m²]."""
+        track = annotated_track(window)
+        return second_difference_sums(track), self.noise_ratio(track, noise_history)
 
     def constants(self) -> dict[str, float]:
         """The learned constants of the estimate."""
@@ -157,10 +183,11 @@ class NoiseAdaptiveKinematics(nn.Module):
                 "desired_speed_factor": float(2.0 * torch.sigmoid(
                     self.desired_speed_factor.detach()))}
 
-    def forward(self, window: Tensor) -> Kinematics:
-        """The estimate from each agent's window (S, A, n ≥ 29, 2) at 0.1 s [m]."""
+    def forward(self, window: Tensor, noise_history: Tensor | None = None) -> Kinematics:
+        """The estimate from each agent's window (S, A, n ≥ 29, 2) at 0.1 s [m], the noise
+        ratio pooled with ``noise_history`` (S, 2) [m²] (None: the scene's own tracks alone)."""
         track = annotated_track(window)
-        position, step = kalman_estimate(track, self.noise_ratio(track))
+        position, step = kalman_estimate(track, self.noise_ratio(track, noise_history))
         velocity = step / ANNOTATION_STEP_S
         desired_speed = (2.0 * torch.sigmoid(self.desired_speed_factor)
                          * torch.linalg.vector_norm(velocity, dim=-1))

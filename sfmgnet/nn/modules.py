@@ -260,15 +260,23 @@ class SFMGNet(nn.Module):
         stacked = stacked * module_mask.to(stacked.dtype)[:, None]
         return torch.where(f.agent_mask[..., None, None], stacked, 0.0)
 
-    def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
+    def start(self, window: Tensor, dt_s: float, params: SFMGParams,
+              noise_history: Tensor | None = None) -> RolloutStart:
         """The rollout's start: the window's last position and displacement over ``dt_s``, the
         speed clamped at ``params.max_speed_factor`` × the window's mean speed (the
-        simulator's 1.3 v⁰, with v⁰ read from the observed motion)."""
+        simulator's 1.3 v⁰, with v⁰ read from the observed motion; ``noise_history`` is not
+        read: no noise statistic)."""
         velocity = (window[:, :, -1] - window[:, :, -2]) / dt_s
         mean_speed = torch.linalg.vector_norm(window[:, :, 1:] - window[:, :, :-1],
                                               dim=-1).mean(dim=-1) / dt_s
         return RolloutStart(State(window[:, :, -1], velocity),
                             params.max_speed_factor * mean_speed, None)
+
+    def noise_estimate(self, window: Tensor, noise_history: Tensor) -> tuple[Tensor, Tensor]:
+        """Zeros (S, 2) and (S,): the paper's start reads no noise statistic (computed from
+        ``noise_history``'s shape, so the exported graph keeps that input)."""
+        zeros = torch.zeros_like(noise_history)
+        return zeros, zeros[:, 0]
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
                        context: object) -> Tensor:

@@ -37,8 +37,15 @@ class RolloutNetwork(Protocol):
     #: Whether it reads θ and the group-centroid features (else they are not computed).
     reads_group_geometry: bool
 
-    def start(self, window: Tensor, dt_s: float, params: SFMGParams) -> RolloutStart:
-        """Start state, speed clamp and context of every agent, from its window."""
+    def start(self, window: Tensor, dt_s: float, params: SFMGParams,
+              noise_history: Tensor | None = None) -> RolloutStart:
+        """Start state, speed clamp and context of every agent, from its window (and the
+        second-difference sums (S, 2) [m²] of tracks seen before, where it reads them)."""
+        ...
+
+    def noise_estimate(self, window: Tensor, noise_history: Tensor) -> tuple[Tensor, Tensor]:
+        """The scene's own second-difference sums (S, 2) [m²] and the velocity filter's noise
+        ratio (S,) with ``noise_history``; zeros where the network has no such statistic."""
         ...
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
@@ -99,6 +106,7 @@ def network_rollout(
     evaluate_every: int = 1,
     plan: Tensor | None = None,
     plan_mask: Tensor | None = None,
+    noise_history: Tensor | None = None,
 ) -> Rollout:
     """Predict every agent of every scene.
 
@@ -117,6 +125,9 @@ def network_rollout(
             (S, A) bool (a robot's own plan), or None: they start at their window's last
             position and move along the plan (:func:`sfmgnet.physics.rollout.rollout`); the
             others react to them through the same forces as to anyone.
+        noise_history: (S, 2) second-difference sums [m²] of tracks the caller saw before
+            (``net.noise_estimate``'s first output of earlier scenes), pooled into the
+            calibrated model's noise ratio; None: the scene's own tracks alone.
 
     Returns:
         positions (S, A, 12, 2) [m], velocities (S, A, 12, 2) [m/s], forces (S, A, 12, 5, 2)
@@ -126,7 +137,7 @@ def network_rollout(
     if evaluate_every < 1 or output_every % evaluate_every:
         raise ValueError(f"evaluate_every must be a positive divisor of output_every "
                          f"({output_every}), got {evaluate_every}")
-    start = net.start(window, dt_s, params)
+    start = net.start(window, dt_s, params, noise_history)
     if plan is not None and plan_mask is not None:  # a plan starts where its agent is
         now = window[:, :, -1]
         start = start._replace(state=State(torch.where(plan_mask[..., None], now,

@@ -1,11 +1,12 @@
-"""How Engine.predict groups scenes into padded calls (sfmgnet.engine.chunk_scenes)."""
+"""How Engine.predict groups scenes into padded calls (sfmgnet.engine_batching.chunk_scenes)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sfmgnet.engine import MIN_CHUNK_AGENTS, chunk_scenes
+from sfmgnet.engine_batching import MIN_CHUNK_AGENTS, chunk_scenes
+from sfmgnet.engine_contract import OUTPUTS
 
 
 def test_equal_scenes_split_evenly_between_the_threads():
@@ -63,6 +64,9 @@ def test_many_padded_scenes_trimmed_to_their_agents_give_the_one_call_answer():
     trimmed = engine.run_many_padded(batch)
     assert engine.path_calls["onnxruntime"] >= 4  # it was split: 40 scenes, 64 agents a call
     real = batch["agent_mask"]
-    for one, many in zip(whole, trimmed, strict=True):
+    for (shape, _, _), one, many in zip(OUTPUTS.values(), whole, trimmed, strict=True):
+        if not shape.startswith("S, A"):  # one value a scene (the noise statistic)
+            np.testing.assert_allclose(many, one, rtol=1e-12, atol=1e-15)
+            continue
         assert np.abs(one[real] - many[real]).max() < 1e-9
         assert not many[~real].any()

@@ -150,4 +150,5 @@ def test_every_shipped_artifact_matches_its_card_and_its_measured_parity(graph):
     for check in ("random_compiled", "eth_compiled"):
         row = card["parity"][check]
         assert row["compiled_calls"] > 0
-        assert max(row["positions_m"], row["forces_mps2"]) <= 1e-4, (check, row)
+        assert max(row["positions_m"], row["noise_sums_m2"]) <= 1e-4, (check, row)
+        assert row["forces_mps2"] <= 1e-2, (check, row)  # sfmgnet export --force-tolerance

@@ -69,7 +69,7 @@ def test_parity_with_torch_on_random_scenes_and_edge_cases(exported):
     # A group of one (the only member of group 5) is valid and gets no group force.
     batch = example_inputs(1, 3, 0, 0)
     batch["group_id"][:] = [5, -1, -1]
-    positions, _, forces = engine.run_padded(batch)
+    positions, _, forces, *_ = engine.run_padded(batch)
     assert np.isfinite(positions).all()
     assert np.all(forces[0, 0, :, 3] == 0)
     np.testing.assert_allclose(positions, torch_outputs(graph, batch)[0], atol=1e-9)
@@ -141,8 +141,11 @@ def test_the_shipped_onnx_is_the_shipped_weights(shipped: Path, evaluate_every: 
     assert card["network_update_s"] == pytest.approx(0.1 * evaluate_every)
     assert card["weights_sha256"] == file_sha256(SHIPPED_WEIGHTS)
     assert card["parity"]["random"]["scenes"] >= 1000
-    assert all(row["positions_m"] <= 1e-4 and row["forces_mps2"] <= 1e-4
-               for row in card["parity"].values())
+    # sfmgnet export's criteria: positions and noise sums to 1e-4; forces to 1e-4 in ONNX
+    # Runtime and 1e-2 compiled (a force jumps where the nearest obstacle point does).
+    for name, row in card["parity"].items():
+        assert max(row["positions_m"], row["noise_sums_m2"]) <= 1e-4, (name, row)
+        assert row["forces_mps2"] <= (1e-2 if name.endswith("_compiled") else 1e-4), (name, row)
     engine = Engine(shipped)
     assert engine.ready and engine.sha256 == card["onnx_sha256"]
 

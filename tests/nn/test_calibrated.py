@@ -17,6 +17,7 @@ from sfmgnet.nn.kinematics import (
     kalman_estimate,
     measured_noise_ratio,
     second_difference_correlation,
+    second_difference_sums,
 )
 from sfmgnet.nn.modules import SFMGNet
 from sfmgnet.nn.rollout import network_rollout
@@ -163,3 +164,34 @@ def test_calibrated_weights_round_trip(tmp_path):
         a = run(net.float().double(), x, torch.ones(4, dtype=DTYPE)).positions
         b = run(loaded, x, torch.ones(4, dtype=DTYPE)).positions
     assert torch.allclose(a, b, atol=1e-5)
+
+
+def test_one_walker_with_the_others_sums_as_history_gets_the_whole_scenes_ratio():
+    """What a session relies on: pooling a walker with the second-difference sums of tracks
+    seen before is pooling it with those tracks in one scene."""
+    track = walkers(2, 7, noise_m=0.06, seed=5)
+    estimator = NoiseAdaptiveKinematics().to(DTYPE)
+    others = second_difference_sums(track[:, 1:])
+    alone = estimator.noise_ratio(track[:, :1])
+    pooled = estimator.noise_ratio(track[:, :1], others)
+    assert torch.allclose(pooled, estimator.noise_ratio(track), atol=1e-12)
+    assert not torch.allclose(pooled, alone)
+    assert torch.equal(estimator.noise_ratio(track, torch.zeros(2, 2, dtype=DTYPE)),
+                       estimator.noise_ratio(track))
+
+
+def test_a_zero_history_leaves_the_rollout_exactly_as_without_one():
+    net, x = trained_like(), batch(seed=6)
+    obstacles = Obstacles.of_inputs(x)
+    args = (x["window"], x["agent_mask"], x["goal"], x["group_id"], obstacles,
+            torch.ones(4, dtype=DTYPE))
+    with torch.no_grad():
+        plain = network_rollout(net, *args)
+        zero = network_rollout(net, *args, noise_history=torch.zeros(3, 2, dtype=DTYPE))
+        other = network_rollout(net, *args, noise_history=torch.tensor([[0.5, -0.2]] * 3,
+                                                                       dtype=DTYPE))
+        sums, ratio = net.noise_estimate(x["window"], torch.zeros(3, 2, dtype=DTYPE))
+    assert torch.equal(plain.positions, zero.positions)
+    assert not torch.allclose(plain.positions, other.positions)
+    assert torch.equal(sums, second_difference_sums(annotated_track(x["window"])))
+    assert torch.equal(ratio, net.kinematics.noise_ratio(annotated_track(x["window"])))
