@@ -1870,6 +1870,12 @@ components:
           - type: 'null'
           title: Candidates
           description: one per request candidate, in order
+        velocity_noise:
+          anyOf:
+          - $ref: '#/components/schemas/VelocityNoiseOut'
+          - type: 'null'
+          description: the velocity estimate's noise statistic; null where nothing
+            was predicted
       type: object
       required:
       - timestamp
@@ -2082,6 +2088,28 @@ components:
       - observations
       - last_seen
       title: TrackState
+    VelocityNoiseOut:
+      properties:
+        ratio:
+          type: number
+          title: Ratio
+          description: 'λ = σ²/q, position noise over velocity change per 0.4 s (dimensionless):
+            0 follows the last displacement, larger fits a smoother line through the
+            2.8 s track'
+        history_snapshots:
+          type: integer
+          title: History Snapshots
+          description: earlier snapshots of the session (one per 0.4 s, the last 30
+            s) pooled with this one's tracks; 0 for a stateless request
+      type: object
+      required:
+      - ratio
+      - history_snapshots
+      title: VelocityNoiseOut
+      description: 'How the start velocities were estimated: a Kalman filter whose
+        noise ratio is measured
+
+        from the second differences of the tracks (sfmgnet/nn/kinematics.py).'
     FieldError:
       properties:
         field:

@@ -172,4 +172,7 @@ def prediction_response(message: pb.Prediction) -> PredictionResponse:
         "step_s": message.step_s, "frame_id": message.frame_id or None,
         "model": {"name": message.model.name, "version": message.model.version,
                   "sha256": message.model.sha256},
-        "agents": _agents(message.agents), "candidates": candidates or None})
+        "agents": _agents(message.agents), "candidates": candidates or None,
+        "velocity_noise": ({"ratio": message.velocity_noise.ratio,
+                            "history_snapshots": message.velocity_noise.history_snapshots}
+                           if message.HasField("velocity_noise") else None)})

@@ -327,6 +327,18 @@ class CandidateOut(BaseModel):
         description="first step (0-based) with a person closer than `clearance_m`; null: none")
 
 
+class VelocityNoiseOut(BaseModel):
+    """How the start velocities were estimated: a Kalman filter whose noise ratio is measured
+    from the second differences of the tracks (sfmgnet/nn/kinematics.py)."""
+
+    ratio: float = Field(description="λ = σ²/q, position noise over velocity change per 0.4 s "
+                                     "(dimensionless): 0 follows the last displacement, "
+                                     "larger fits a smoother line through the 2.8 s track")
+    history_snapshots: int = Field(
+        description="earlier snapshots of the session (one per 0.4 s, the last 30 s) pooled "
+                    "with this one's tracks; 0 for a stateless request")
+
+
 class PredictionResponse(BaseModel):
     session_id: str | None = None
     timestamp: float
@@ -336,6 +348,9 @@ class PredictionResponse(BaseModel):
     agents: list[AgentPrediction]
     candidates: list[CandidateOut] | None = Field(
         default=None, description="one per request candidate, in order")
+    velocity_noise: VelocityNoiseOut | None = Field(
+        default=None, description="the velocity estimate's noise statistic; null where "
+                                  "nothing was predicted")
 
 
 class BatchMetrics(BaseModel):

@@ -76,3 +76,8 @@ MAX_MODES: Final = 9
 #: --modes`` [m/s]: σ_t = 0.2 m/s × t, 0.96 m at 4.8 s (about the single-future FDE of the
 #: real scenes).
 DEFAULT_MODE_SPREAD_MPS: Final = 0.2
+
+#: How far back a session pools the velocity filter's noise statistic [s]: the second-difference
+#: sums of every snapshot it answered in the last 30 s (one per 0.4 s), the service's sessions
+#: and ``sfmgnet evaluate --alone`` alike.
+NOISE_HISTORY_S: Final = 30.0

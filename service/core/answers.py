@@ -76,6 +76,15 @@ class CandidateAnswer:
 
 
 @dataclass(frozen=True, slots=True)
+class NoiseAnswer:
+    """The velocity filter's noise statistic (:class:`~service.schemas.VelocityNoiseOut`):
+    the ratio λ it used, and the earlier snapshots of the session it pooled."""
+
+    ratio: float
+    history_snapshots: int
+
+
+@dataclass(frozen=True, slots=True)
 class PredictionAnswer:
     """One scene's answer (:class:`~service.schemas.PredictionResponse`)."""
 
@@ -86,6 +95,7 @@ class PredictionAnswer:
     model: ModelIdentity
     agents: tuple[AgentAnswer, ...]
     candidates: tuple[CandidateAnswer, ...] | None = None
+    velocity_noise: NoiseAnswer | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -55,7 +55,14 @@ from service.core.sessions import (
     apply_snapshot,
     new_session,
 )
-from service.core.snapshots import SnapshotAnswer, answered, checked, observed, with_scene
+from service.core.snapshots import (
+    SnapshotAnswer,
+    answered,
+    checked,
+    observed,
+    with_noise,
+    with_scene,
+)
 from service.core.stateless_goals import SceneHistoryError, goal_estimates
 from service.core.workers import Workers
 from service.schemas import BatchRequest, PredictRequest, SessionState, SnapshotRequest
@@ -197,6 +204,7 @@ class DataPlane:
         finally:
             if pending is not None:  # a refusal, an error or a cancel: drop what is left
                 pending.cancel()
+        after = with_noise(after, step, predictions)
         answer = await self.small_step(answered, step, after, estimate, predictions,
                                        self.model_info(), bulk=bulk)
         return answer, after
@@ -256,10 +264,10 @@ class DataPlane:
     async def predict(self, body: PredictRequest) -> PredictionAnswer:
         """One scene whose agents bring their own histories."""
         bulk = self.limits.check_stateless([body], lambda _: "", "body") > LATENCY_LANE_AGENTS
-        [(agents, candidates, now)] = await self.stateless_answers(self.engine, [body],
-                                                                   lambda _: "", bulk=bulk)
+        [(agents, candidates, now, noise)] = await self.stateless_answers(
+            self.engine, [body], lambda _: "", bulk=bulk)
         return PredictionAnswer(None, now, ANNOTATION_STEP_S, body.frame_id,
-                                self.model_info(), agents, candidates)
+                                self.model_info(), agents, candidates, noise)
 
     async def batch(self, body: BatchRequest) -> BatchAnswer:
         """Many scenes in as few engine calls as the scheduler makes; with futures, each

@@ -4,11 +4,11 @@ SessionStore` interface).
 A session is one Redis hash at ``sfmgnet:session:<owner>:<session id>`` (the owner is a digest
 of the API key that created it, never the key; "-" with auth off): ``version``,
 ``incarnation`` and ``state``, the whole session as JSON (track histories, obstacles, the IMM
-tracker's arrays as lists; never pickle). Writes are compare-and-set on the version in one Lua
-script, so two replicas applying snapshots to one session never lose one: the loser reloads
-and applies its snapshot again. Idle sessions expire by Redis TTL. A large session's JSON
-(512 tracks with their tracker arrays are megabytes) is written and read on a worker thread,
-off the event loop.
+tracker's arrays as lists, the noise history's bins; never pickle). Writes are
+compare-and-set on the version in one Lua script, so two replicas applying snapshots to one
+session never lose one: the loser reloads and applies its snapshot again. Idle sessions
+expire by Redis TTL. A large session's JSON (512 tracks with their tracker arrays are
+megabytes) is written and read on a worker thread, off the event loop.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from service.core import json_parse
 from service.core.sessions import Session, StoreUnavailableError, new_incarnation, no_lock
 from service.schemas import ObstaclesIn
 from sfmgnet.goals.tracker import GoalTracker
+from sfmgnet.noise_history import NoiseHistory
 
 _PREFIX = "sfmgnet:session:"
 # KEYS[1] session key; ARGV: expected version, new version, state, ttl seconds, incarnation.
@@ -57,6 +58,7 @@ def session_to_json(session: Session) -> bytes:
         "snapshots": session.snapshots,
         "incarnation": session.incarnation,
         "tracker": session.tracker.to_state(),
+        "noise_history": session.noise_history.to_state(),
     }, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
@@ -75,6 +77,8 @@ def session_from_json(text: bytes) -> Session:
         last_timestamp=data["last_timestamp"],
         snapshots=data["snapshots"],
         incarnation=data.get("incarnation") or new_incarnation(),
+        # A session saved before the noise history existed has none yet.
+        noise_history=NoiseHistory.from_state(data.get("noise_history")),
     )
 
 

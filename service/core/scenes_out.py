@@ -19,6 +19,7 @@ from service.core.answers import (
     GoalAnswer,
     ModeAnswer,
     ModelIdentity,
+    NoiseAnswer,
     PredictionAnswer,
 )
 from service.core.scenes_in import SceneVariants, Track
@@ -32,7 +33,8 @@ from sfmgnet.plans import plan_clearance
 from sfmgnet.tracks import MIN_OBSERVATIONS
 
 #: A stateless scene's answer pieces: (agents, candidates, timestamp [s]).
-SceneAnswer = tuple[tuple[AgentAnswer, ...], tuple[CandidateAnswer, ...] | None, float]
+SceneAnswer = tuple[tuple[AgentAnswer, ...], tuple[CandidateAnswer, ...] | None, float,
+                    NoiseAnswer | None]
 
 
 @dataclass(frozen=True)
@@ -167,6 +169,15 @@ def empty_candidate(tracks: Sequence[Track], body: SceneFields) -> CandidateAnsw
                            None, None)
 
 
+def velocity_noise(predictions: Sequence[ScenePrediction], history_snapshots: int = 0
+                   ) -> NoiseAnswer | None:
+    """The plain scene's noise statistic (its variants share its windows); None where nothing
+    was predicted or the graph states none."""
+    if not predictions or predictions[0].noise_ratio is None:
+        return None
+    return NoiseAnswer(predictions[0].noise_ratio, history_snapshots)
+
+
 def answer(variants: SceneVariants | None, predictions: Sequence[ScenePrediction],
            tracks: Sequence[Track], estimate: GoalEstimate | None, body: SceneFields
            ) -> tuple[tuple[AgentAnswer, ...], tuple[CandidateAnswer, ...] | None]:
@@ -223,9 +234,9 @@ def stateless_pieces(bodies: Sequence[PredictRequest], tracks: list[list[Track]]
     """(On a worker thread.) Each scene's agents, candidates and time."""
     out = []
     for i, body in enumerate(bodies):
-        agents, candidates = answer(variants[i], predictions.get(i, []), tracks[i],
-                                    estimates[i], body)
-        out.append((agents, candidates, nows[i]))
+        found = predictions.get(i, [])
+        agents, candidates = answer(variants[i], found, tracks[i], estimates[i], body)
+        out.append((agents, candidates, nows[i], velocity_noise(found)))
     return out
 
 
@@ -233,7 +244,7 @@ def batch_answer(body: BatchRequest, answers: list[SceneAnswer], model: ModelIde
                  ) -> BatchAnswer:
     """(On a worker thread.) The batch's results, each agent with a future scored."""
     results, every, per_scene = [], [], []
-    for scene, (agents, candidates, now) in zip(body.scenes, answers, strict=True):
+    for scene, (agents, candidates, now, noise) in zip(body.scenes, answers, strict=True):
         futures = scene.future or {}
         by_id = {a.id: s for a in agents
                  if (s := scored_agent(a, futures.get(a.id))) is not None}
@@ -241,5 +252,5 @@ def batch_answer(body: BatchRequest, answers: list[SceneAnswer], model: ModelIde
         every += by_id.values()
         per_scene.append(batch_metrics(list(by_id.values())))
         results.append(PredictionAnswer(None, now, ANNOTATION_STEP_S, scene.frame_id, model,
-                                        agents, candidates))
+                                        agents, candidates, noise))
     return BatchAnswer(tuple(results), batch_metrics(every), tuple(per_scene))

@@ -1,6 +1,9 @@
 """Sessions and where they are kept: one async interface, in memory or in Redis.
 
-A session is one client scene: each track's recent history and the IMM goal tracker, created
+A session is one client scene: each track's recent history, the IMM goal tracker and the
+velocity filter's noise history (sfmgnet/noise_history.py: the second-difference sums of the
+snapshots it answered in the last 30 s, so that one person in a snapshot gets the scene's
+noise estimate), created
 by the session's first snapshot and owned by the API key that sent it (``owner``, a digest of
 the key; "" with auth off). Another key never sees it: the store's key is (owner, session id).
 Each session has an ``incarnation``, new when it is created: a session deleted or expired and
@@ -44,6 +47,7 @@ import numpy as np
 from service.core.scenes_in import HISTORY_LIMIT
 from sfmgnet.config import GoalConfig
 from sfmgnet.goals.tracker import GoalTracker
+from sfmgnet.noise_history import NoiseHistory
 
 #: Compare-and-set attempts of one snapshot before it is answered "busy".
 SAVE_ATTEMPTS = 8
@@ -72,6 +76,7 @@ class Session:
     last_timestamp: float | None = None
     snapshots: int = 0
     incarnation: str = field(default_factory=new_incarnation)
+    noise_history: NoiseHistory = field(default_factory=NoiseHistory)
 
     def histories_with(self, timestamp: float, ids: list[str], positions: np.ndarray
                        ) -> list[list[Observation]]:
@@ -100,6 +105,19 @@ class Session:
             self, tracker=tracker, histories=kept, last_timestamp=timestamp,
             snapshots=self.snapshots + 1,
             obstacles=self.obstacles if obstacles is None else obstacles)
+
+
+def with_noise_sums(session: Session, timestamp: float, noise_sums: np.ndarray | None
+                    ) -> Session:
+    """``session`` with a snapshot's own second-difference sums (the graph's ``noise_sums``
+    [m²]) in its noise history (None: nothing was predicted; the first snapshot still
+    anchors the history's 0.4 s bins). Sums that are not finite are not pooled: the history
+    stays as it was."""
+    history = session.noise_history.anchored(timestamp)
+    if noise_sums is not None and np.isfinite(noise_sums).all():
+        history = history.with_scene(timestamp, noise_sums)
+    return (session if history is session.noise_history
+            else dataclasses.replace(session, noise_history=history))
 
 
 def new_session(owner: str, session_id: str, frame_id: str | None,

@@ -5,6 +5,7 @@ the stored session: the next state is a new one, saved only once the answer is m
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,7 @@ from service.core.errors import invalid
 from service.core.scenes_in import SceneVariants, Track
 from service.core.session_events import viewer_frame
 from service.core.session_rules import refusal
-from service.core.sessions import Observation, Session
+from service.core.sessions import Observation, Session, with_noise_sums
 from service.schemas import SnapshotRequest
 from sfmgnet.contract import ANNOTATION_STEP_S
 from sfmgnet.engine import ScenePrediction
@@ -70,6 +71,9 @@ def with_scene(step: SnapshotStep, estimate: GoalEstimate | None, goal_source: s
     [scene] = scenes_in.build_scenes(
         [scenes_in.scene_request(step.tracks, body.timestamp, scene_body, estimate)],
         goal_source, window_steps)
+    if scene is not None:  # pooled with what the session saw before (its variants too)
+        scene = dataclasses.replace(
+            scene, noise_history=step.session.noise_history.pooled(body.timestamp))
     variants = (None if scene is None else
                 scenes_in.scene_variants(scene, step.tracks, estimate, body, step.calibration))
     return SnapshotStep(step.session, body, step.ids, step.positions, step.histories,
@@ -90,12 +94,22 @@ def observed(step: SnapshotStep) -> tuple[Session, GoalEstimate]:
     return after, after.tracker.estimate(step.ids)
 
 
+def with_noise(after: Session, step: SnapshotStep, predictions: list[ScenePrediction]
+               ) -> Session:
+    """The next state with the snapshot's own noise sums in its history (the plain scene's:
+    its variants share its windows); as it was where nothing was predicted."""
+    return with_noise_sums(after, step.body.timestamp,
+                           predictions[0].noise_sums if predictions else None)
+
+
 def answered(step: SnapshotStep, after: Session, estimate: GoalEstimate,
              predictions: list[ScenePrediction], model: ModelIdentity) -> SnapshotAnswer:
     """The snapshot's answer, written as JSON once for both its reply and its viewer frame."""
     agents, candidates = scenes_out.answer(step.variants, predictions, step.tracks, estimate,
                                            step.body)
+    noise = scenes_out.velocity_noise(
+        predictions, step.session.noise_history.pooled_bins(step.body.timestamp))
     answer = PredictionAnswer(after.session_id, step.body.timestamp, ANNOTATION_STEP_S,
-                              step.body.frame_id, model, agents, candidates)
+                              step.body.frame_id, model, agents, candidates, noise)
     encoded = answer_json(answer)
     return SnapshotAnswer(answer, encoded, viewer_frame(step.body, after.obstacles, encoded))

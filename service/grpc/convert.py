@@ -176,11 +176,16 @@ def prediction_proto(answer: PredictionAnswer) -> pb.Prediction:
                                        "first_step_within_clearance"))
         candidates.append(message)
     model = answer.model
-    return pb.Prediction(session_id=answer.session_id or "", timestamp=answer.timestamp,
-                         step_s=answer.step_s, frame_id=answer.frame_id or "",
-                         model=pb.ModelInfo(name=model.name, version=model.version,
-                                            sha256=model.sha256),
-                         agents=_agents_proto(answer.agents), candidates=candidates)
+    message = pb.Prediction(session_id=answer.session_id or "", timestamp=answer.timestamp,
+                            step_s=answer.step_s, frame_id=answer.frame_id or "",
+                            model=pb.ModelInfo(name=model.name, version=model.version,
+                                               sha256=model.sha256),
+                            agents=_agents_proto(answer.agents), candidates=candidates)
+    if answer.velocity_noise is not None:
+        message.velocity_noise.CopyFrom(pb.VelocityNoise(
+            ratio=answer.velocity_noise.ratio,
+            history_snapshots=answer.velocity_noise.history_snapshots))
+    return message
 
 
 def _agents_proto(agents: Sequence[AgentAnswer]) -> list[pb.AgentPrediction]:

@@ -2,7 +2,8 @@
 session at its annotation rate (2.5 Hz), at 10 and 20 Hz, and at 10 and 20 Hz with jittered
 timestamps (the same paths, sampled in between), gets the same predictions at the
 annotation instants; so the window the graph sees, and the noise statistic it measures from
-it, do not depend on how often or how regularly the tracker reports. Before the session kept
+it and pools over the session's history (one snapshot per 0.4 s), do not depend on how often
+or how regularly the tracker reports. Before the session kept
 72 observations a track, a 20 Hz track's 2.8 s window reached back only 1.75 s and the
 predictions moved by up to 1.8 m (p95 0.46 m)."""
 
@@ -53,14 +54,17 @@ def denser(frames: list, per_step: int, jitter_s: float = 0.0) -> list[tuple[dic
 
 
 def answers_at_annotations(client, session: str, snapshots: list[tuple[dict, bool]]
-                           ) -> list[dict[str, np.ndarray]]:
+                           ) -> list[tuple[dict[str, np.ndarray], dict | None]]:
+    """At each annotation instant after the warm-up: each predicted agent's trajectory, and
+    the answer's velocity noise (ratio, history pooled)."""
     kept = []
     for snapshot, at_annotation in snapshots:
         response = client.post(f"/v1/sessions/{session}/snapshots", json=snapshot)
         assert response.status_code == 200, response.text
         if at_annotation:
-            kept.append({a["id"]: np.array(a["trajectory"]) for a in response.json()["agents"]
-                         if a["status"] == "predicted"})
+            body = response.json()
+            kept.append(({a["id"]: np.array(a["trajectory"]) for a in body["agents"]
+                          if a["status"] == "predicted"}, body["velocity_noise"]))
     return kept[WARM_UP:]
 
 
@@ -73,9 +77,14 @@ def test_the_rate_and_jitter_of_the_input_do_not_change_the_prediction(client, f
     dense = answers_at_annotations(client, f"at-{per_step}-{jitter_s}",
                                    denser(frames, per_step, jitter_s))
     compared = 0
-    for expected, got in zip(reference, dense, strict=True):
+    for (expected, expected_noise), (got, got_noise) in zip(reference, dense, strict=True):
         assert set(got) == set(expected)
+        if expected:  # the statistic: the same ratio from the same pooled snapshots
+            assert got_noise["history_snapshots"] == expected_noise["history_snapshots"]
+            assert got_noise["ratio"] == pytest.approx(expected_noise["ratio"], rel=1e-9,
+                                                       abs=1e-12)
         for agent_id, trajectory in expected.items():
             np.testing.assert_allclose(got[agent_id], trajectory, atol=1e-6)
             compared += 1
     assert compared > 100
+    assert reference[-1][1]["history_snapshots"] >= WARM_UP  # the history is really pooled

@@ -277,7 +277,7 @@ class CandidatePrediction(_message.Message):
     def __init__(self, agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ..., min_distance_m: _Optional[float] = ..., closest_agent: _Optional[str] = ..., closest_step: _Optional[int] = ..., first_step_within_clearance: _Optional[int] = ...) -> None: ...
 
 class Prediction(_message.Message):
-    __slots__ = ("session_id", "timestamp", "step_s", "frame_id", "model", "agents", "candidates")
+    __slots__ = ("session_id", "timestamp", "step_s", "frame_id", "model", "agents", "candidates", "velocity_noise")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
     STEP_S_FIELD_NUMBER: _ClassVar[int]
@@ -285,6 +285,7 @@ class Prediction(_message.Message):
     MODEL_FIELD_NUMBER: _ClassVar[int]
     AGENTS_FIELD_NUMBER: _ClassVar[int]
     CANDIDATES_FIELD_NUMBER: _ClassVar[int]
+    VELOCITY_NOISE_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     timestamp: float
     step_s: float
@@ -292,7 +293,16 @@ class Prediction(_message.Message):
     model: ModelInfo
     agents: _containers.RepeatedCompositeFieldContainer[AgentPrediction]
     candidates: _containers.RepeatedCompositeFieldContainer[CandidatePrediction]
-    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ..., candidates: _Optional[_Iterable[_Union[CandidatePrediction, _Mapping]]] = ...) -> None: ...
+    velocity_noise: VelocityNoise
+    def __init__(self, session_id: _Optional[str] = ..., timestamp: _Optional[float] = ..., step_s: _Optional[float] = ..., frame_id: _Optional[str] = ..., model: _Optional[_Union[ModelInfo, _Mapping]] = ..., agents: _Optional[_Iterable[_Union[AgentPrediction, _Mapping]]] = ..., candidates: _Optional[_Iterable[_Union[CandidatePrediction, _Mapping]]] = ..., velocity_noise: _Optional[_Union[VelocityNoise, _Mapping]] = ...) -> None: ...
+
+class VelocityNoise(_message.Message):
+    __slots__ = ("ratio", "history_snapshots")
+    RATIO_FIELD_NUMBER: _ClassVar[int]
+    HISTORY_SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
+    ratio: float
+    history_snapshots: int
+    def __init__(self, ratio: _Optional[float] = ..., history_snapshots: _Optional[int] = ...) -> None: ...
 
 class BatchMetrics(_message.Message):
     __slots__ = ("ade", "fde", "agents", "min_ade", "min_fde")
