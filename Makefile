@@ -15,7 +15,7 @@ SERVE_STAMP := $(VENV)/.installed-serve
 	bench-ros \
 	bench-fairness bench-ray \
 	train-real loso \
-	loso-modes loso-collisions loso-conditional loso-uncertainty \
+	loso-modes loso-collisions loso-conditional loso-uncertainty loso-alone \
 	export openapi clean
 
 $(STAMP): pyproject.toml
@@ -126,6 +126,17 @@ loso-uncertainty: $(STAMP)
 	done; wait
 	cat runs/loso-uncertainty/*.txt | grep -A 5 "^NLL\|^minADE"
 	$(BIN)/sfmgnet plot-calibration runs/loso-uncertainty/*.json --out runs/loso-uncertainty/calibration.png
+
+# One person alone, leave one scene out (after `make loso`): each fold's seed-0 model on the
+# scene it never saw, every target alone in its snapshot with its own track's noise statistic
+# and with the session's last 30 s pooled, beside the crowd (about 10 min on 2 cores).
+loso-alone: $(STAMP)
+	mkdir -p runs/loso-alone
+	for scene in $(subst $(comma), ,$(REAL_SCENES)); do \
+		$(BIN)/sfmgnet evaluate --scenes $$scene --model runs/loso/$$scene/seed0/sfmgnet.pt \
+			--predictors cv,cv3,sfmgnet,sfmgnet-abr --alone \
+			--json runs/loso-alone/$$scene.json | grep -A 4 "^ALONE" || exit 1; \
+	done
 
 # Trajnet++'s Col-I / Col-II beside ADE/FDE, leave one scene out (after `make loso`; ~4 min).
 loso-collisions: $(STAMP)

@@ -8,6 +8,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from sfmgnet.cli.alone import evaluate_alone, format_alone
 from sfmgnet.cli.common import (
     DATA_ROOT_HELP,
     CommandError,
@@ -30,6 +31,7 @@ from sfmgnet.contract import (
     DEFAULT_MODE_SPREAD_MPS,
     GOAL_SOURCES,
     MAX_MODES,
+    NOISE_HISTORY_S,
 )
 from sfmgnet.model_card import SHIPPED_MODEL
 
@@ -149,6 +151,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
               + (f" (the targets of every {args.condition_stride}th start frame)"
                  if args.condition_stride > 1 else ""))
         print(format_conditional(results["conditional"]))
+    if args.alone:
+        results["alone"] = evaluate_alone(scenes, predictors, errors)
+        print()
+        print("ALONE: each target predicted as the only person in its snapshot, the velocity "
+              "filter's noise statistic pooled over the session's causal history (the "
+              f"recording's last {NOISE_HISTORY_S:.0f} s of snapshots); ADE/FDE [m] on the "
+              "same targets")
+        print(format_alone(results["alone"]))
     if any(results["seen_in_training"].values()):
         print("* seen in training: " + "; ".join(
             f"{name} on {', '.join(found)}" for name, found in results["seen_in_training"].items()
@@ -176,6 +186,7 @@ def ray_gathered(scenes: dict[str, Any], args: argparse.Namespace) -> list[Any]:
     )
 
     for flag, used in (("--modes", args.modes > 1), ("--condition", args.condition != "none"),
+                       ("--alone", args.alone),
                        ("--protocol teacher-forced", args.protocol != "rollout")):
         if used:
             raise CommandError(f"--ray: not with {flag} (only the single futures of the "
@@ -328,6 +339,11 @@ def register(commands: Any) -> None:
                           help="--condition nearest: only the targets of every K-th start "
                                "frame (consecutive ones share most of their steps), for a "
                                "dense scene's cost; printed with the table and in the JSON")
+    evaluate.add_argument("--alone", action="store_true",
+                          help="also the one-person protocol: every target predicted alone in "
+                               "its snapshot, with and without the noise statistic of the "
+                               f"recording's last {NOISE_HISTORY_S:.0f} s pooled as a session "
+                               "would (network predictors)")
     evaluate.add_argument("--format", choices=("opentraj", "trajnet"), default="opentraj",
                           help="opentraj: --scenes of an OpenTraj-layout root; trajnet: every "
                                "Trajnet++ .ndjson file under --data-root, each a scene (its "
