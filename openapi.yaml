@@ -1653,6 +1653,30 @@ components:
       - version
       - sha256
       title: ModelInfo
+    NoiseBinOut:
+      properties:
+        start_s:
+          type: number
+          title: Start S
+          description: when the bin starts [s]
+        lag0_m2:
+          type: number
+          title: Lag0 M2
+          description: Σ|Δd_k|² over the snapshot's 2.8 s tracks [m²]
+        lag1_m2:
+          type: number
+          title: Lag1 M2
+          description: Σ Δd_k·Δd_(k+1) over the same [m²]
+      type: object
+      required:
+      - start_s
+      - lag0_m2
+      - lag1_m2
+      title: NoiseBinOut
+      description: 'One 0.4 s bin of the session''s noise history: the second-difference
+        sums of the first
+
+        snapshot in it that was predicted.'
     ObstaclesIn:
       properties:
         segments:
@@ -1906,6 +1930,13 @@ components:
             $ref: '#/components/schemas/TrackState'
           type: array
           title: Tracks
+        noise_history:
+          items:
+            $ref: '#/components/schemas/NoiseBinOut'
+          type: array
+          title: Noise History
+          description: what the session pools into the velocity filter's noise statistic
+            (the last 30 s), oldest first
       type: object
       required:
       - session_id

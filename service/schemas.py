@@ -379,9 +379,22 @@ class TrackState(BaseModel):
     probabilities: list[float] = Field(default_factory=list)
 
 
+class NoiseBinOut(BaseModel):
+    """One 0.4 s bin of the session's noise history: the second-difference sums of the first
+    snapshot in it that was predicted."""
+
+    start_s: float = Field(description="when the bin starts [s]")
+    lag0_m2: float = Field(description="Σ|Δd_k|² over the snapshot's 2.8 s tracks [m²]")
+    lag1_m2: float = Field(description="Σ Δd_k·Δd_(k+1) over the same [m²]")
+
+
 class SessionState(BaseModel):
     session_id: str
     frame_id: str | None
     last_timestamp: float | None
     snapshots: int
     tracks: list[TrackState]
+    noise_history: list[NoiseBinOut] = Field(
+        default_factory=list, description="what the session pools into the velocity "
+                                          "filter's noise statistic (the last 30 s), oldest "
+                                          "first")

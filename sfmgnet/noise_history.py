@@ -90,6 +90,23 @@ class NoiseHistory:
         kept = [b for b in self.bins if now - HISTORY_BINS < b[0] < now]
         return NoiseHistory((*kept, (now, lag0, lag1)), origin)
 
+    def timed_bins(self) -> list[tuple[float, float, float]]:
+        """(start [s], Σ|Δd|² [m²], Σ Δd·Δd' [m²]) of each kept bin, oldest first."""
+        if self.origin_s is None:
+            return []
+        return [(self.origin_s + index * ANNOTATION_STEP_S, lag0, lag1)
+                for index, lag0, lag1 in self.bins]
+
+    @classmethod
+    def from_timed_bins(cls, bins: list[tuple[float, float, float]]) -> NoiseHistory:
+        """A history that pools what the one whose :meth:`timed_bins` are ``bins`` does
+        (counted from the first bin's start: bins 0.4 s apart either way)."""
+        if not bins:
+            return cls()
+        origin_s = bins[0][0]
+        return cls(tuple((time_bin(start_s, origin_s), lag0, lag1)
+                         for start_s, lag0, lag1 in bins), origin_s)
+
     def to_state(self) -> dict[str, object]:
         """JSON-ready: {"origin_s": …, "bins": [[bin, lag0, lag1], ...]}."""
         return {"origin_s": self.origin_s, "bins": [list(b) for b in self.bins]}

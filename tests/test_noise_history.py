@@ -76,3 +76,13 @@ def test_a_scene_without_second_differences_holds_its_bin_but_is_not_counted() -
     history = NoiseHistory().with_scene(0.0, np.zeros(2))  # tracks of two observations
     assert history.with_scene(0.2, np.array([1.0, 0.0])) == history
     assert history.pooled_bins(0.4) == 0 and history.pooled(0.4).tolist() == [0.0, 0.0]
+
+
+def test_timed_bins_rebuild_a_history_that_pools_the_same() -> None:
+    history = NoiseHistory().anchored(5.05)
+    for k in (1, 2, 4, 7):
+        history = history.with_scene(5.05 + 0.4 * k + 0.1, np.array([0.1 * k, -0.01 * k]))
+    rebuilt = NoiseHistory.from_timed_bins(history.timed_bins())
+    for t in (5.5, 6.0, 7.9, 8.3, 20.0, 40.0):
+        assert rebuilt.pooled(t).tolist() == history.pooled(t).tolist()
+        assert rebuilt.pooled_bins(t) == history.pooled_bins(t)

@@ -16,7 +16,14 @@ from service.core.errors import (
 )
 from service.core.scenes_out import goals_out
 from service.core.sessions import Session
-from service.schemas import MAX_SPEED_MPS, GoalOut, SessionState, SnapshotRequest, TrackState
+from service.schemas import (
+    MAX_SPEED_MPS,
+    GoalOut,
+    NoiseBinOut,
+    SessionState,
+    SnapshotRequest,
+    TrackState,
+)
 
 #: A session id: what REST's path takes (its pattern is this one) and gRPC checks the same.
 SESSION_ID_PATTERN = r"^[A-Za-z0-9._~-]{1,64}$"
@@ -39,10 +46,12 @@ def check_session_id(session_id: str) -> str:
 def session_state(session: Session) -> SessionState:
     """What ``GET /v1/sessions/{id}`` reports of a session."""
     ids = list(session.histories)
+    noise = [NoiseBinOut(start_s=start_s, lag0_m2=lag0, lag1_m2=lag1)
+             for start_s, lag0, lag1 in session.noise_history.timed_bins()]
     if not ids:
         return SessionState(session_id=session.session_id, frame_id=session.frame_id,
                             last_timestamp=session.last_timestamp, snapshots=session.snapshots,
-                            tracks=[])
+                            tracks=[], noise_history=noise)
     estimate = session.tracker.estimate(ids)
     goals = goals_out(estimate, len(ids))
     tracks = []
@@ -57,7 +66,7 @@ def session_state(session: Session) -> SessionState:
             probabilities=estimate.mode_probabilities[row].tolist()))
     return SessionState(session_id=session.session_id, frame_id=session.frame_id,
                         last_timestamp=session.last_timestamp, snapshots=session.snapshots,
-                        tracks=tracks)
+                        tracks=tracks, noise_history=noise)
 
 
 def refusal(session: Session, body: SnapshotRequest) -> tuple[list[str], np.ndarray]:

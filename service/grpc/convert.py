@@ -222,6 +222,9 @@ def session_proto(state: SessionState) -> pb.SessionState:
             entry.goal.CopyFrom(_goal(GoalAnswer(track.goal.position, track.goal.direction,
                                                  track.goal.probability)))
         message.tracks.append(entry)
+    for noise in state.noise_history:
+        message.noise_history.append(pb.NoiseBin(start_s=noise.start_s, lag0_m2=noise.lag0_m2,
+                                                 lag1_m2=noise.lag1_m2))
     return message
 
 

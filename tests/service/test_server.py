@@ -64,15 +64,18 @@ def test_connection_errors_are_retried_with_backoff_then_raised():
 def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     from sfmgnet.data import load_scene
     from sfmgnet.engine import Engine
-    from sfmgnet.evaluate.graph_predictor import SFMGNetONNXPredictor
+    from sfmgnet.evaluate.graph_predictor import SFMGNetONNXPredictor, network_inputs
     from sfmgnet.evaluate.windows import OBSERVED_STEPS, scene_windows
+    from sfmgnet.noise_history import NoiseHistory
 
     scene = load_scene(DATA_ROOT, "eth")
     recording = scene.recording()
     frames = recording_frames(recording, 4630, 4880, frame_id="eth_world")
+    assert frames[-1].timestamp_s - frames[0].timestamp_s < 30.0  # the state keeps it all
     with SFMGNetClient(server) as client:
         result = replay(client, frames, "replay-test", speed=0)
         goal_source = client.model()["goal_source"]
+        noise = client.session("replay-test").noise_history
     assert result.summary()["scored"] > 20
     windows = scene_windows(scene)
     stride = recording.tracks.frame_stride
@@ -80,7 +83,17 @@ def test_replaying_eth_matches_the_evaluation_onnx_path(server):
     keep = (windows.start_frame >= 4630) & (now_frame + 12 * stride <= 4880)
     windows = windows.select(keep)
     engine = Engine(Path("models/sfmgnet.onnx"))
-    evaluated = SFMGNetONNXPredictor(engine, goal_source=goal_source).predict(windows)
+    predictor = SFMGNetONNXPredictor(engine, goal_source=goal_source)
+    inputs = network_inputs(windows, predictor.goal_config, goal_source, "full",
+                            engine.window_steps)
+    # The session pooled its earlier snapshots' noise sums (GET /v1/sessions/{id} lists them):
+    # the evaluation path pools the same.
+    history = NoiseHistory.from_timed_bins([(b.start_s, b.lag0_m2, b.lag1_m2) for b in noise])
+    timestamp = {f.frame: f.timestamp_s for f in frames}
+    inputs["noise_history"] = np.array([history.pooled(timestamp[int(f)])
+                                        for f in now_frame[keep]])
+    assert (inputs["noise_history"][:, 0] > 0).all()
+    evaluated = predictor.run_inputs(inputs)
     differences = []
     for s, a in zip(*np.nonzero(windows.target_mask), strict=True):
         key = (str(int(windows.agent_id[s, a])), int(now_frame[keep][s]))

@@ -359,18 +359,30 @@ class TrackState(_message.Message):
     def __init__(self, id: _Optional[str] = ..., observations: _Optional[int] = ..., last_seen: _Optional[float] = ..., goal: _Optional[_Union[Goal, _Mapping]] = ..., hypotheses: _Optional[_Iterable[_Union[Point, _Mapping]]] = ..., probabilities: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class SessionState(_message.Message):
-    __slots__ = ("session_id", "frame_id", "last_timestamp", "snapshots", "tracks")
+    __slots__ = ("session_id", "frame_id", "last_timestamp", "snapshots", "tracks", "noise_history")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     FRAME_ID_FIELD_NUMBER: _ClassVar[int]
     LAST_TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
     SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
     TRACKS_FIELD_NUMBER: _ClassVar[int]
+    NOISE_HISTORY_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     frame_id: str
     last_timestamp: float
     snapshots: int
     tracks: _containers.RepeatedCompositeFieldContainer[TrackState]
-    def __init__(self, session_id: _Optional[str] = ..., frame_id: _Optional[str] = ..., last_timestamp: _Optional[float] = ..., snapshots: _Optional[int] = ..., tracks: _Optional[_Iterable[_Union[TrackState, _Mapping]]] = ...) -> None: ...
+    noise_history: _containers.RepeatedCompositeFieldContainer[NoiseBin]
+    def __init__(self, session_id: _Optional[str] = ..., frame_id: _Optional[str] = ..., last_timestamp: _Optional[float] = ..., snapshots: _Optional[int] = ..., tracks: _Optional[_Iterable[_Union[TrackState, _Mapping]]] = ..., noise_history: _Optional[_Iterable[_Union[NoiseBin, _Mapping]]] = ...) -> None: ...
+
+class NoiseBin(_message.Message):
+    __slots__ = ("start_s", "lag0_m2", "lag1_m2")
+    START_S_FIELD_NUMBER: _ClassVar[int]
+    LAG0_M2_FIELD_NUMBER: _ClassVar[int]
+    LAG1_M2_FIELD_NUMBER: _ClassVar[int]
+    start_s: float
+    lag0_m2: float
+    lag1_m2: float
+    def __init__(self, start_s: _Optional[float] = ..., lag0_m2: _Optional[float] = ..., lag1_m2: _Optional[float] = ...) -> None: ...
 
 class DeleteSessionResponse(_message.Message):
     __slots__ = ()
