@@ -59,11 +59,16 @@ class Bucket:
 
 
 def _padded(value: np.ndarray, axis: int, size: int, fill: float | int | bool) -> np.ndarray:
+    """``value`` grown to ``size`` along ``axis`` with ``fill``: a filled array and one slice
+    assignment (``np.pad`` took 35 µs an input, a tenth of a compiled 20-agent call's
+    overhead)."""
     if value.shape[axis] == size:
         return value
-    width = [(0, 0)] * value.ndim
-    width[axis] = (0, size - value.shape[axis])
-    return np.pad(value, width, constant_values=fill)
+    shape = list(value.shape)
+    shape[axis] = size
+    grown = np.full(shape, fill, dtype=value.dtype)
+    grown[(slice(None),) * axis + (slice(0, value.shape[axis]),)] = value
+    return grown
 
 
 class CompiledRollout:
