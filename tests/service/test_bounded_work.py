@@ -129,13 +129,15 @@ def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
     def gone_away(call) -> float:
         """Scenes dropped when ``call`` gives up on a request queued behind two others."""
         before = metric("sfmgnet_engine_dropped_scenes_total")
-        # Four engine-heavy requests ahead (seconds of bulk-lane work), given a second to be
-        # prepared: the request given up on then has its engine calls queued behind theirs
-        # when its client leaves, however busy the machine (with two ahead and half a second,
-        # a loaded CI machine still had it in preparation, with no engine work to drop).
-        others = [in_background(busy.url, [("/v1/predict", engine_heavy(k))])
-                  for k in (2, 3, 6, 7)]
-        time.sleep(1.0)
+        # Eight clients with two engine-heavy requests each (seconds of bulk-lane work), given
+        # a second and a half to be prepared: the request given up on then shares the bulk
+        # lane's turns with eight others the whole time and still has calls queued when its
+        # client leaves, however busy or fast the machine (with two ahead and half a second, a
+        # loaded CI machine still had it in preparation, with no engine work to drop; with
+        # four single requests ahead, issue 28's faster graph answered it within the 1.5 s).
+        others = [in_background(busy.url, [("/v1/predict", engine_heavy(k))] * 2)
+                  for k in (2, 3, 6, 7, 8, 9, 10, 11)]
+        time.sleep(1.5)
         call()
         deadline = time.monotonic() + 60
         while (metric("sfmgnet_engine_dropped_scenes_total") == before
@@ -143,7 +145,7 @@ def test_the_engine_work_of_a_client_that_went_away_is_dropped(busy):
             time.sleep(0.2)
         for thread, statuses in others:
             thread.join()
-            assert statuses == [200]  # the others are answered in full
+            assert statuses == [200, 200]  # the others are answered in full
         return metric("sfmgnet_engine_dropped_scenes_total") - before
 
     def rest() -> None:
