@@ -53,6 +53,7 @@ from sfmgnet.nn.kinematics import TRACK_WINDOW_STEPS, NoiseAdaptiveKinematics
 from sfmgnet.nn.modules import MODULES, SFMGNet, softplus, softplus_inverse
 from sfmgnet.physics.geometry import unit_and_norm
 from sfmgnet.physics.integrate import State
+from sfmgnet.physics.planar import PlanarVector
 from sfmgnet.physics.rollout import RolloutStart
 
 #: The architecture name weights files and cards carry.
@@ -146,11 +147,8 @@ class CalibratedSFMGNet(nn.Module):
     def radial_obstacle(self, f: AgentFeatures) -> Tensor:
         """(S, A, 2) net2's force along η_αB: U(d) η_αB with U(d) = net2(d, e_y) · e_y [m/s²]
         (zero where there is no obstacle)."""
-        # e_y as a broadcast of η's own zeros and ones: no new input, any dtype.
-        unit_y = torch.stack([torch.zeros_like(f.obstacle_distance),
-                              torch.ones_like(f.obstacle_distance)], dim=-1)
-        magnitude = self.obstacle(f._replace(obstacle_direction=unit_y))[..., 1:2]
-        return magnitude * f.obstacle_direction
+        return self.obstacle.radial_profile(f.obstacle_distance, f.has_obstacle) * (
+            f.obstacle_direction)
 
     def start(self, window: Tensor, dt_s: float, params: SFMGParams,
               noise_history: Tensor | None = None) -> RolloutStart:
@@ -174,15 +172,22 @@ class CalibratedSFMGNet(nn.Module):
 
     def pedestrian_force(self, f: AgentFeatures, state: State) -> Tensor:
         """(S, A, 2) net3 over each agent's neighbour slots, from the rollout's own positions
-        and velocities [m/s²]."""
+        and velocities [m/s²] (computed on components, see
+        :class:`~sfmgnet.physics.planar.PlanarVector`)."""
         n_scenes, n_agents, n_slots = f.neighbour_index.shape
-        # v_β of each slot: the velocities gathered along the agent axis
-        neighbour_velocity = torch.gather(
-            state.vel, 1, f.neighbour_index.reshape(n_scenes, n_agents * n_slots, 1).expand(
-                -1, -1, 2)).reshape(n_scenes, n_agents, n_slots, 2)
-        offset = f.neighbour_direction * f.neighbour_distance.unsqueeze(-1)  # x_α − x_β
-        return self.pedestrian(offset, state.vel.unsqueeze(2) - neighbour_velocity,
-                               f.neighbour_valid, state.vel)
+        velocity = PlanarVector.of(state.vel)
+        index = f.neighbour_index.reshape(n_scenes, n_agents * n_slots)
+
+        def of_neighbours(component: Tensor) -> Tensor:  # v_β of each slot (S, A, K)
+            return torch.gather(component, 1, index).reshape(n_scenes, n_agents, n_slots)
+
+        direction = PlanarVector.of(f.neighbour_direction)
+        offset = PlanarVector(direction.x * f.neighbour_distance,  # x_α − x_β
+                              direction.y * f.neighbour_distance)
+        relative = PlanarVector(velocity.x.unsqueeze(2) - of_neighbours(velocity.x),
+                                velocity.y.unsqueeze(2) - of_neighbours(velocity.y))
+        return self.pedestrian.planar_forward(offset, relative, f.neighbour_valid,
+                                              velocity).stacked()
 
     def rollout_forces(self, f: AgentFeatures, module_mask: Tensor, state: State,
                        context: CalibratedContext | None) -> Tensor:

@@ -39,8 +39,8 @@ from torch import Tensor, nn
 
 from sfmgnet.contract import ANNOTATION_STEP_S, HORIZON_STEPS
 from sfmgnet.nn.modules import sigmoid, softplus, softplus_inverse
-from sfmgnet.physics.closest_approach import closest_approach
-from sfmgnet.physics.geometry import unit_and_norm
+from sfmgnet.physics.closest_approach import planar_closest_approach
+from sfmgnet.physics.planar import PlanarVector
 
 #: How far ahead a pair's closest approach is looked for [s]: the predicted horizon (4.8 s).
 LOOKAHEAD_S: Final = HORIZON_STEPS * ANNOTATION_STEP_S
@@ -89,29 +89,56 @@ class AnticipatoryPedestrianModule(nn.Module):
 
     def magnitude(self, distance_m: Tensor, time_s: Tensor) -> Tensor:
         """Σ_j a_j exp(−d*/b_j − t*/T_j) [m/s²] for closest approaches at ``distance_m`` [m]
-        in ``time_s`` [s] (any shape; the kernel axis is added last and summed)."""
+        in ``time_s`` [s] (any shape, the result the same).
+
+        The J kernels are added one by one, each rate a 1-element slice: an extra kernel axis
+        would make every op of the sum a (…, J) broadcast, slow in the exported graph
+        (see :class:`~sfmgnet.physics.planar.PlanarVector`)."""
         rate_d = 1.0 / softplus(self.distance_scale)
         rate_t = 1.0 / softplus(self.time_scale)
-        exponent = -(distance_m.unsqueeze(-1) * rate_d + time_s.unsqueeze(-1) * rate_t)
-        return (softplus(self.amplitude) * torch.exp(exponent)).sum(-1)
+        amplitude = softplus(self.amplitude)
+        terms = [amplitude[j:j + 1] * torch.exp(-(distance_m * rate_d[j:j + 1]
+                                                  + time_s * rate_t[j:j + 1]))
+                 for j in range(amplitude.shape[0])]  # J, fixed when the graph is traced
+        total = terms[0]
+        for term in terms[1:]:
+            total = total + term
+        return total
+
+    def planar_per_neighbour(self, offset: PlanarVector, relative_velocity: PlanarVector,
+                             valid: Tensor, velocity: PlanarVector) -> PlanarVector:
+        """:meth:`per_neighbour` on components (:class:`~sfmgnet.physics.planar.
+        PlanarVector`): offsets and relative velocities (S, A, K) each, the agent's velocity
+        (S, A) each; the formula lives here."""
+        approach = planar_closest_approach(offset, relative_velocity, LOOKAHEAD_S)
+        # Eq. 5: w = λ + (1 − λ)(1 + cos φ)/2, cos φ = −η_αβ·ê_α (β ahead of α: cos φ > 0);
+        # r = x_α − x_β points from β to α, so cos φ = −r̂·ê.
+        heading = velocity.unit(_MIN_SPEED_MPS)
+        bearing = offset.unit(_MIN_SPEED_MPS)
+        cos_phi = -(bearing.x * heading.x.unsqueeze(2) + bearing.y * heading.y.unsqueeze(2))
+        floor = sigmoid(self.anisotropy_logit)
+        weight = floor + (1.0 - floor) * (1.0 + cos_phi) / 2.0
+        size = approach.closing * weight * self.magnitude(approach.distance_m, approach.time_s)
+        return PlanarVector(torch.where(valid, size * approach.direction.x, 0.0),
+                            torch.where(valid, size * approach.direction.y, 0.0))
+
+    def planar_forward(self, offset: PlanarVector, relative_velocity: PlanarVector,
+                       valid: Tensor, velocity: PlanarVector) -> PlanarVector:
+        """:meth:`forward` on components: the force summed over the slots, (S, A) each."""
+        slots = self.planar_per_neighbour(offset, relative_velocity, valid, velocity)
+        return PlanarVector(slots.x.sum(dim=2), slots.y.sum(dim=2))
 
     def per_neighbour(self, offset: Tensor, relative_velocity: Tensor, valid: Tensor,
                       velocity: Tensor) -> Tensor:
         """(S, A, K, 2): the force each neighbour slot exerts [m/s²] (zero where invalid)."""
-        approach = closest_approach(offset, relative_velocity, LOOKAHEAD_S)
-        # Eq. 5: w = λ + (1 − λ)(1 + cos φ)/2, cos φ = −η_αβ·ê_α (β ahead of α: cos φ > 0);
-        # r = x_α − x_β points from β to α, so cos φ = −r̂·ê.
-        heading, _ = unit_and_norm(velocity, _MIN_SPEED_MPS)
-        bearing, _ = unit_and_norm(offset, _MIN_SPEED_MPS)
-        cos_phi = -(bearing * heading.unsqueeze(2)).sum(-1)
-        floor = sigmoid(self.anisotropy_logit)
-        weight = floor + (1.0 - floor) * (1.0 + cos_phi) / 2.0
-        size = approach.closing * weight * self.magnitude(approach.distance_m, approach.time_s)
-        return torch.where(valid.unsqueeze(-1), size.unsqueeze(-1) * approach.direction, 0.0)
+        return self.planar_per_neighbour(PlanarVector.of(offset),
+                                         PlanarVector.of(relative_velocity), valid,
+                                         PlanarVector.of(velocity)).stacked()
 
     def forward(self, offset: Tensor, relative_velocity: Tensor, valid: Tensor,
                 velocity: Tensor) -> Tensor:
-        return self.per_neighbour(offset, relative_velocity, valid, velocity).sum(dim=2)
+        return self.planar_forward(PlanarVector.of(offset), PlanarVector.of(relative_velocity),
+                                   valid, PlanarVector.of(velocity)).stacked()
 
 
 class GroupFormationModule(nn.Module):

@@ -123,16 +123,30 @@ class ObstacleModule(nn.Module):
         self.hidden = nn.Linear(2 * width, hidden)
         self.out = nn.Linear(hidden, 2)
 
-    def forward(self, f: AgentFeatures) -> Tensor:
-        decay = self.decay(f.obstacle_distance)  # (S, A, W)
-        # The hidden layer on decay ⊗ η flattened over (width, x/y): η_x (decay W_x) +
-        # η_y (decay W_y), two plain matmuls.
+    def _directional_terms(self, distance: Tensor) -> tuple[Tensor, Tensor]:
+        """(S, A, H) each: the hidden layer's parts that multiply η_x and η_y. The layer on
+        decay ⊗ η flattened over (width, x/y) is η_x (decay W_x) + η_y (decay W_y): two plain
+        matmuls."""
+        decay = self.decay(distance)  # (S, A, W)
         weight = self.hidden.weight.t()  # (2W, H), rows width-major, x before y
+        return torch.matmul(decay, weight[0::2]), torch.matmul(decay, weight[1::2])
+
+    def forward(self, f: AgentFeatures) -> Tensor:
+        along_x, along_y = self._directional_terms(f.obstacle_distance)
         eta = f.obstacle_direction
-        hidden = (torch.matmul(decay, weight[0::2]) * eta[..., 0:1]
-                  + torch.matmul(decay, weight[1::2]) * eta[..., 1:2] + self.hidden.bias)
+        hidden = along_x * eta[..., 0:1] + along_y * eta[..., 1:2] + self.hidden.bias
         force = self.out(sigmoid(hidden))
         return torch.where(f.has_obstacle.unsqueeze(-1), force, 0.0)
+
+    def radial_profile(self, distance: Tensor, found: Tensor) -> Tensor:
+        """(S, A, 1) U(d) = net2(d, η = e_y) · e_y [m/s²], the force's component away from an
+        obstacle at ``distance`` [m] (zero where not ``found``): :meth:`forward` with η = e_y,
+        its η_x terms (exactly zero) and its x output left out."""
+        _, along_y = self._directional_terms(distance)
+        hidden = along_y + self.hidden.bias
+        profile = nn.functional.linear(sigmoid(hidden), self.out.weight[1:2],
+                                       self.out.bias[1:2])
+        return torch.where(found.unsqueeze(-1), profile, 0.0)
 
 
 class PedestrianModule(nn.Module):

@@ -28,7 +28,7 @@ from typing import Final, NamedTuple
 import torch
 from torch import Tensor
 
-from sfmgnet.physics.geometry import unit_and_norm
+from sfmgnet.physics.planar import PlanarVector
 
 #: Added to |u|² before dividing [m²/s²]: a pair at rest relative to each other (|u| → 0, and
 #: with it r·u → 0) gets t* = 0 instead of 0/0.
@@ -63,25 +63,45 @@ class ClosestApproach(NamedTuple):
     closing: Tensor
 
 
+class PlanarApproach(NamedTuple):
+    """:class:`ClosestApproach` with its vectors as components (:class:`PlanarVector`)."""
+
+    time_s: Tensor
+    separation: PlanarVector
+    distance_m: Tensor
+    direction: PlanarVector
+    closing: Tensor
+
+
+def planar_closest_approach(offset: PlanarVector, relative_velocity: PlanarVector,
+                            max_time_s: float) -> PlanarApproach:
+    """:func:`closest_approach` on components: offsets r = x_α − x_β [m] and relative
+    velocities u = v_α − v_β [m/s] as :class:`PlanarVector` (the formula itself lives here)."""
+    r, u = offset, relative_velocity
+    # t* = −(r·u) / |u|², clamped to [0, t_max]
+    r_dot_u = r.dot(u)
+    u_sq = u.dot(u)
+    time_s = torch.clamp(-r_dot_u / (u_sq + RELATIVE_SPEED_SQ_FLOOR), 0.0, max_time_s)
+    # s = r + u t*
+    separation = PlanarVector(r.x + u.x * time_s, r.y + u.y * time_s)
+    distance = separation.norm()
+    speed = torch.sqrt(u_sq + RELATIVE_SPEED_SQ_FLOOR)
+    # s + ε exp(−d*/ε) ρ(û), ρ(û) = (û_y, −û_x): a quarter turn clockwise, to the right of
+    # the relative motion
+    bias = SIDESTEP_BIAS_M * torch.exp(-distance / SIDESTEP_BIAS_M) / speed
+    direction = PlanarVector(separation.x + bias * u.y, separation.y - bias * u.x).unit(_EPS)
+    # c = max(−r̂·û, 0) = max(−r·u, 0) / (|r| |u|)
+    closing = torch.relu(-r_dot_u) / (r.norm_at_least(_EPS) * speed)
+    return PlanarApproach(time_s, separation, distance, direction, closing)
+
+
 def closest_approach(offset: Tensor, relative_velocity: Tensor, max_time_s: float
                      ) -> ClosestApproach:
     """The closest approach of pairs with offset r = x_α − x_β (…, 2) [m] and relative
     velocity u = v_α − v_β (…, 2) [m/s] if both kept walking straight, looking at most
-    ``max_time_s`` ahead (see the module docstring)."""
-    # t* = −(r·u) / |u|², clamped to [0, t_max]
-    r_dot_u = (offset * relative_velocity).sum(-1)
-    u_sq = (relative_velocity * relative_velocity).sum(-1)
-    time_s = torch.clamp(-r_dot_u / (u_sq + RELATIVE_SPEED_SQ_FLOOR), 0.0, max_time_s)
-    # s = r + u t*
-    separation = offset + relative_velocity * time_s.unsqueeze(-1)
-    distance = torch.linalg.vector_norm(separation, dim=-1)
-    speed = torch.sqrt(u_sq + RELATIVE_SPEED_SQ_FLOOR)
-    # ρ(û) = (û_y, −û_x): a quarter turn clockwise, to the right of the relative motion
-    right = torch.stack([relative_velocity[..., 1], -relative_velocity[..., 0]], dim=-1)
-    # s + ε exp(−d*/ε) ρ(û)
-    bias = SIDESTEP_BIAS_M * torch.exp(-distance / SIDESTEP_BIAS_M) / speed
-    direction, _ = unit_and_norm(separation + bias.unsqueeze(-1) * right, _EPS)
-    # c = max(−r̂·û, 0) = max(−r·u, 0) / (|r| |u|)
-    offset_length = torch.linalg.vector_norm(offset, dim=-1)
-    closing = torch.relu(-r_dot_u) / (offset_length.clamp_min(_EPS) * speed)
-    return ClosestApproach(time_s, separation, distance, direction, closing)
+    ``max_time_s`` ahead (see the module docstring; :func:`planar_closest_approach` on the
+    vectors' components)."""
+    approach = planar_closest_approach(PlanarVector.of(offset),
+                                       PlanarVector.of(relative_velocity), max_time_s)
+    return ClosestApproach(approach.time_s, approach.separation.stacked(), approach.distance_m,
+                           approach.direction.stacked(), approach.closing)

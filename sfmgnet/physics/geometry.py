@@ -13,6 +13,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from sfmgnet.physics.planar import PlanarVector
+
 #: Smallest length used when normalising a vector [m]: keeps unit vectors finite when two points
 #: coincide (the direction is then arbitrary and the callers mask it out).
 DEFAULT_EPS_M = 1e-6
@@ -50,22 +52,25 @@ class NearestObstacle(NamedTuple):
 
 
 class PreparedObstacles(NamedTuple):
-    """Obstacles laid out once for many nearest-point queries (a rollout's 48 steps).
+    """Obstacles laid out once for many nearest-point queries (a rollout's 48 steps), their
+    vectors as components (:class:`~sfmgnet.physics.planar.PlanarVector`: every op of a query
+    then runs along rows of candidates, not in runs of two).
 
     Attributes:
-        segment_start: (S, 1, M, 2) first end point a [m]; segment_along: (S, 1, M, 2) b − a [m].
+        segment_start: (S, 1, M) each, first end point a [m]; segment_along: (S, 1, M) each,
+            b − a [m].
         segment_inv_length_sq: (S, 1, M) 1 / |b − a|² [1/m²] (floored length, so a degenerate
             segment acts as its single point).
-        circle_centre: (S, 1, C + 1, 2) [m]; circle_radius: (S, 1, C + 1) [m]; the extra circle
-            is an always-masked sentinel that keeps the candidate axis non-empty when a scene has
-            no obstacle (M = C = 0), so min and argmin stay defined.
+        circle_centre: (S, 1, C + 1) each [m]; circle_radius: (S, 1, C + 1) [m]; the extra
+            circle is an always-masked sentinel that keeps the candidate axis non-empty when a
+            scene has no obstacle (M = C = 0), so min and argmin stay defined.
         valid: (S, 1, M + C + 1) bool per candidate (segments, then circles, then the sentinel).
     """
 
-    segment_start: Tensor
-    segment_along: Tensor
+    segment_start: PlanarVector
+    segment_along: PlanarVector
     segment_inv_length_sq: Tensor
-    circle_centre: Tensor
+    circle_centre: PlanarVector
     circle_radius: Tensor
     valid: Tensor
 
@@ -74,14 +79,16 @@ def prepare_obstacles(segments: Tensor, segment_mask: Tensor, circles: Tensor,
                       circle_mask: Tensor) -> PreparedObstacles:
     """Lay out segments (S, M, 2, 2) and circles (S, C, 3) ``(x, y, r)`` [m], with their masks
     (S, M) and (S, C), for :func:`nearest_prepared_obstacle`."""
-    start = segments[:, None, :, 0, :]
-    along = segments[:, None, :, 1, :] - start
-    length_sq = (along * along).sum(-1).clamp_min(DEFAULT_EPS_M**2)
+    start = PlanarVector(segments[:, None, :, 0, 0], segments[:, None, :, 0, 1])
+    along = PlanarVector(segments[:, None, :, 1, 0] - start.x,
+                         segments[:, None, :, 1, 1] - start.y)
+    length_sq = along.dot(along).clamp_min(DEFAULT_EPS_M**2)
     sentinel = torch.zeros((circles.shape[0], 1, 3), dtype=circles.dtype,
                            device=circles.device)
     padded = torch.cat([circles, sentinel], dim=1)
     valid = torch.cat([segment_mask, circle_mask, sentinel[..., 0] != 0], dim=1)
-    return PreparedObstacles(start, along, 1.0 / length_sq, padded[:, None, :, 0:2],
+    return PreparedObstacles(start, along, 1.0 / length_sq,
+                             PlanarVector(padded[:, None, :, 0], padded[:, None, :, 1]),
                              padded[:, None, :, 2], valid[:, None, :])
 
 
@@ -97,26 +104,28 @@ def nearest_prepared_obstacle(pos: Tensor, obstacles: PreparedObstacles,
     Args:
         pos: (S, A, 2) agent positions [m]; obstacles: from :func:`prepare_obstacles`.
     """
-    here = pos[:, :, None, :]
-    relative = here - obstacles.segment_start  # (S, A, M, 2)
-    t = ((relative * obstacles.segment_along).sum(-1) * obstacles.segment_inv_length_sq).clamp(
-        0.0, 1.0)
-    segment_offset = relative - t.unsqueeze(-1) * obstacles.segment_along  # p − closest
-    circle_offset = here - obstacles.circle_centre  # (S, A, C + 1, 2)
-    circle_distance = (torch.linalg.vector_norm(circle_offset, dim=-1)
-                       - obstacles.circle_radius).clamp_min(0.0)
-    distances = torch.cat([torch.linalg.vector_norm(segment_offset, dim=-1), circle_distance],
-                          dim=2)
-    offsets = torch.cat([segment_offset, circle_offset], dim=2)
+    here = PlanarVector(pos[:, :, 0:1], pos[:, :, 1:2])  # (S, A, 1) each
+    start, along = obstacles.segment_start, obstacles.segment_along
+    relative = PlanarVector(here.x - start.x, here.y - start.y)  # (S, A, M) each
+    t = (relative.dot(along) * obstacles.segment_inv_length_sq).clamp(0.0, 1.0)
+    segment_offset = PlanarVector(relative.x - t * along.x, relative.y - t * along.y)
+    centre = obstacles.circle_centre
+    circle_offset = PlanarVector(here.x - centre.x, here.y - centre.y)  # (S, A, C + 1) each
+    circle_distance = (circle_offset.norm() - obstacles.circle_radius).clamp_min(0.0)
+    distances = torch.cat([segment_offset.norm(), circle_distance], dim=2)
     best_distance, best_index = torch.where(obstacles.valid, distances, torch.inf).min(dim=2)
     found = best_distance < torch.inf
-    # Gather the chosen offset (the index repeated over x and y, a constant Tile in ONNX).
-    pick = best_index[:, :, None, None].repeat(1, 1, 1, 2)
-    direction, _ = unit_and_norm(torch.gather(offsets, 2, pick).squeeze(2), eps)
+    pick = best_index.unsqueeze(2)
+
+    def chosen(segment: Tensor, circle: Tensor) -> Tensor:  # the best candidate's component
+        return torch.gather(torch.cat([segment, circle], dim=2), 2, pick).squeeze(2)
+
+    direction = PlanarVector(chosen(segment_offset.x, circle_offset.x),
+                             chosen(segment_offset.y, circle_offset.y)).unit(eps)
     distance = torch.where(found, best_distance, 0.0)
-    direction = torch.where(found.unsqueeze(-1), direction, 0.0)
-    return NearestObstacle(point=pos - direction * distance.unsqueeze(-1), distance=distance,
-                           direction=direction, found=found)
+    direction_xy = torch.where(found.unsqueeze(-1), direction.stacked(), 0.0)
+    return NearestObstacle(point=pos - direction_xy * distance.unsqueeze(-1), distance=distance,
+                           direction=direction_xy, found=found)
 
 
 def nearest_obstacle_point(
@@ -240,20 +249,22 @@ def neighbour_slots(pos: Tensor, pairs_valid: Tensor, padding: Tensor,
         pos: (S, A, 2) [m]; pairs_valid: (S, A, A) from :func:`pair_mask`; padding: from
             :func:`slot_padding`.
     """
-    # Coordinates first, (S, 2, A, A): elementwise ops then run over rows of A values, where
-    # the (..., 2)-last layout makes ONNX Runtime broadcast in runs of two (several times
-    # slower in the exported graph).
-    coordinates = pos.transpose(1, 2)  # (S, 2, A)
-    offset = coordinates[:, :, :, None] - coordinates[:, :, None, :]  # x_α − x_β
-    ranked = torch.cat([torch.where(pairs_valid, torch.linalg.vector_norm(offset, dim=1),
-                                    torch.inf), padding], dim=2)
+    # On components, (S, A, A) each (see PlanarVector): elementwise ops then run over rows of
+    # A values, where a (..., 2)-last layout makes ONNX Runtime broadcast in runs of two.
+    offset = PlanarVector(pos[:, :, None, 0] - pos[:, None, :, 0],  # x_α − x_β
+                          pos[:, :, None, 1] - pos[:, None, :, 1])
+    ranked = torch.cat([torch.where(pairs_valid, offset.norm(), torch.inf), padding], dim=2)
     distance, index = torch.topk(ranked, padding.shape[-1], dim=2, largest=False, sorted=True)
     valid = distance < torch.inf
     index = torch.where(valid, index, 0)
-    chosen = torch.gather(offset, 3, index[:, None].repeat(1, 2, 1, 1))  # (S, 2, A, K)
     distance = torch.where(valid, distance, 0.0)
-    direction = torch.where(valid[:, None], chosen / distance.clamp_min(eps)[:, None], 0.0)
-    return Neighbours(index=index, distance=distance, direction=direction.permute(0, 2, 3, 1),
+    floor = distance.clamp_min(eps)
+
+    def direction_of(component: Tensor) -> Tensor:  # the chosen offsets over their length
+        return torch.where(valid, torch.gather(component, 2, index) / floor, 0.0)
+
+    direction = PlanarVector(direction_of(offset.x), direction_of(offset.y))
+    return Neighbours(index=index, distance=distance, direction=direction.stacked(),
                       valid=valid)
 
 

@@ -78,7 +78,15 @@ def test_evaluate_and_score_cli_with_ray_equal_without(local_ray, data_root, tmp
     main(["score", *common, "--out", str(tmp_path / "plain.parquet")])
     main(["score", *common, "--out", str(tmp_path / "ray.parquet"), "--ray", "local"])
     plain, there = (pq.read_table(tmp_path / f"{n}.parquet") for n in ("plain", "ray"))
-    assert plain.num_rows > 50_000 and plain.equals(there)
+    assert plain.num_rows > 50_000 and plain.schema.equals(there.schema)
+    # The same rows in the same order; the numbers to 1e-12 (Ray's blocks are graph calls of
+    # other shapes than the single process's, whose kernels may round differently).
+    for name in plain.column_names:
+        mine, theirs = plain[name].to_numpy(), there[name].to_numpy()
+        if mine.dtype.kind == "f":
+            np.testing.assert_allclose(theirs, mine, rtol=0, atol=1e-12, err_msg=name)
+        else:
+            np.testing.assert_array_equal(theirs, mine, err_msg=name)
     assert "on Ray local" in capsys.readouterr().out
 
 
