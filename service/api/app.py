@@ -93,6 +93,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         await service.load(settings.model, settings.ort_threads)
         tune_for_serving()  # the start-up heap, engine included, is frozen as it is now
         loop_cpus = allowed_cpus()  # the event loop's, restored at shutdown
+        service.keep_workers_on(loop_cpus)
         if settings.engine_cpu is not None:
             service.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
         grpc_server = None

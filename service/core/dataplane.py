@@ -95,6 +95,9 @@ class DataPlane:
         self.on_engine_call = on_engine_call
         #: The latency lane's CPU set, when pinned (``service.api.app``'s lifespan sets it).
         self.engine_cpus: frozenset[int] | None = None
+        #: Every CPU the process may use, taken before the event loop is pinned to fewer: the
+        #: bulk lane's and the worker pools' threads run on them (:meth:`keep_workers_on`).
+        self.worker_cpus: frozenset[int] | None = None
         self._scheduler: EngineScheduler | None = None
         #: Where requests' CPU work runs: small and large ones apart (service/core/workers.py).
         self.workers = Workers()
@@ -102,6 +105,11 @@ class DataPlane:
         self.readiness = Readiness(store, lambda: self.model_ready)
 
     # ------------------------------------------------------------------ life cycle
+    def keep_workers_on(self, cpus: frozenset[int] | None) -> None:
+        """Run the threads made from now on (the engine's bulk lane, the worker pools) on
+        ``cpus``, whatever the event loop that starts them is pinned to later."""
+        self.worker_cpus = self.workers.cpus = cpus
+
     async def load(self, model_path: Any, ort_threads: int) -> None:
         """Load and warm up the engine off the event loop, unless one was given."""
         if self.loaded is None:
@@ -375,7 +383,8 @@ class DataPlane:
         while the caller goes on with other work."""
         if self._scheduler is None or self._scheduler.engine is not engine:
             self._scheduler = EngineScheduler(engine, on_call=self.on_engine_call,
-                                              cpus=self.engine_cpus)
+                                              cpus=self.engine_cpus,
+                                              bulk_cpus=self.worker_cpus)
         return self._scheduler.submit(scenes, mask)
 
     @property

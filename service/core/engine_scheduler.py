@@ -7,7 +7,8 @@ worker threads, off the event loop.
   in one ``Engine.predict`` per module mask (ONNX Runtime's cost here is mostly per graph node,
   not per agent: a 3-agent scene takes 3.6 ms in the fast graph, 100 such scenes in one call
   about 15 ms); a request that finds it idle runs at once.
-- The bulk lane (one thread per engine parallel call, at a lower OS priority) serves the rest,
+- The bulk lane (one thread per engine parallel call, at a lower OS priority, on every CPU of
+  the process: ``bulk_cpus``) serves the rest,
   cut into engine calls of at most ``BULK_CALL_AGENTS`` agents (a scene is never split), taken
   round-robin across the large requests waiting, so two batches share the lane and neither
   holds it for its whole length. Running at nice +``workers.BULK_NICE``, its threads take the
@@ -82,13 +83,19 @@ class EngineScheduler:
             ``parallel_calls`` (the ONNX engine).
         on_call: called after every engine call with (seconds, scenes, requests).
         cpus: the CPUs the latency lane's thread runs on (None: any).
+        bulk_cpus: the CPUs the bulk lane's threads run on: the process's, taken before its
+            event loop was pinned off the latency lane's CPU (a new thread inherits its
+            creator's affinity on Linux, and the scheduler is made on the event loop, so
+            without them the two bulk threads shared the loop's one CPU). None: as inherited.
     """
 
     def __init__(self, engine: Predictor, on_call: EngineCallHook | None = None,
                  cpus: frozenset[int] | None = None,
+                 bulk_cpus: frozenset[int] | None = None,
                  latency_lane_agents: int = LATENCY_LANE_AGENTS,
                  bulk_call_agents: int = BULK_CALL_AGENTS) -> None:
         self.engine, self.on_call, self.cpus = engine, on_call, cpus
+        self.bulk_cpus = bulk_cpus
         self.latency_lane_agents, self.bulk_call_agents = latency_lane_agents, bulk_call_agents
         #: Scenes of cancelled requests that were never run.
         self.dropped_scenes = 0
@@ -195,6 +202,7 @@ class EngineScheduler:
 
     # ------------------------------------------------------------------ the bulk lane
     def _bulk_work(self) -> None:
+        set_thread_cpus(self.bulk_cpus)
         lower_this_threads_priority()
         while True:
             taken = self._next_bulk_call()

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
+from sfmgnet.cpus import set_thread_cpus
+
 logger = logging.getLogger(__name__)
 Result = TypeVar("Result")
 
@@ -42,19 +44,29 @@ def lower_this_threads_priority() -> None:
 
 
 class Workers:
-    """The two pools (created on first use, shut down by :meth:`close`)."""
+    """The two pools (created on first use, shut down by :meth:`close`).
 
-    def __init__(self) -> None:
+    Args:
+        cpus: the CPUs the pools' threads run on (None: as inherited from the thread that
+            first hands a pool work, the event loop's, which may have been pinned to fewer).
+    """
+
+    def __init__(self, cpus: frozenset[int] | None = None) -> None:
+        self.cpus = cpus
         self._small: ThreadPoolExecutor | None = None
         self._bulk: ThreadPoolExecutor | None = None
 
     def pool(self, bulk: bool) -> ThreadPoolExecutor:
         if bulk:
             if self._bulk is None:
-                self._bulk = ThreadPoolExecutor(BULK_THREADS, thread_name_prefix="service-bulk")
+                self._bulk = ThreadPoolExecutor(BULK_THREADS, thread_name_prefix="service-bulk",
+                                                initializer=set_thread_cpus,
+                                                initargs=(self.cpus,))
             return self._bulk
         if self._small is None:
-            self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu")
+            self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu",
+                                             initializer=set_thread_cpus,
+                                             initargs=(self.cpus,))
         return self._small
 
     async def run(self, call: Callable[..., Result], *args: Any, bulk: bool = False,

@@ -1,5 +1,6 @@
-"""CPU pinning of the serving process: the engine's worker thread on one CPU, the event loop on
-the others, the engine's own pool threads on every CPU whoever first hands them work."""
+"""CPU pinning of the serving process: the engine's latency lane on one CPU, the event loop on
+the others, the engine's own pool threads, its bulk lane and the worker pools on every CPU
+whoever first hands them work."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from service.api.app import pin_event_loop
-from service.core.engine_scheduler import EngineScheduler
+from service.core.engine_scheduler import LATENCY_LANE_AGENTS, EngineScheduler
 from service.core.settings import ENV_NAMES, parse_engine_cpu
 from sfmgnet.cli import main
 from sfmgnet.cpus import allowed_cpus
@@ -143,3 +144,24 @@ def test_the_environment_is_read_a_flag_given_wins_and_workers_never_pin(started
     del os.environ["SFMGNET_WORKERS"]
     assert main(["serve"]) == 1
     assert "SFMGNET_ENGINE_CPU: 'fast'; 'auto', 'none' or a CPU" in capsys.readouterr().err
+
+
+def test_a_pinned_event_loop_leaves_every_cpu_to_the_bulk_threads(make_client, predict_body):
+    """The event loop pinned off the latency lane's CPU starts the bulk lane's and the worker
+    pools' threads, which must not inherit its fewer CPUs (they did: two batches in flight
+    ran on one core)."""
+    cpu = max(ALLOWED)
+    client = make_client(engine_cpu=str(cpu))
+    service = client.app.state.service
+    assert service.engine_cpus == {cpu}
+    scene = {"agents": predict_body["agents"]}
+    scenes = [scene] * (LATENCY_LANE_AGENTS // len(scene["agents"]) + 1)  # the bulk lane's
+    response = client.post("/v1/batch", json={"scenes": scenes})
+    assert response.status_code == 200, response.text
+    lanes = {thread.name: os.sched_getaffinity(thread.native_id)
+             for thread in service._scheduler._threads}
+    assert lanes.pop("engine-latency") == {cpu}
+    assert lanes and all(cpus == ALLOWED for cpus in lanes.values()), lanes
+    pool_threads = list(service.workers.pool(bulk=True)._threads)
+    assert pool_threads and all(os.sched_getaffinity(t.native_id) == ALLOWED
+                                for t in pool_threads)
