@@ -117,7 +117,7 @@ def test_observation_by_observation_gives_what_time_by_time_gives():
         scenes.append((tracks, []))
     members = list(range(len(scenes)))
     keys = {s: [f"{s}:{t.id}" for t in scenes[s][0]] for s in members}
-    aligned = {s: _aligned_times(scenes[s][0]) for s in members}
+    aligned = dict(zip(members, _aligned_times([scenes[s][0] for s in members]), strict=True))
     assert all(_nothing_forgotten(scenes[s][0], aligned[s], config.forget_after_s)
                for s in members)
     kept = members
@@ -138,17 +138,30 @@ def test_a_scene_that_forgets_a_track_is_recognised():
     rng = np.random.default_rng(1)
     steady = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
               walker("b", np.arange(3, 10) * 0.4, (0, 2), (1, 0), rng)]
-    assert _nothing_forgotten(steady, _aligned_times(steady), 2.0)
+    assert _nothing_forgotten(steady, _aligned_times([steady])[0], 2.0)
     # b unseen from 0.4 s to 3.6 s while a was seen: forgotten in the gap.
     gap = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
            walker("b", np.r_[0.0, 0.4, 3.6], (0, 2), (1, 0), rng)]
-    assert not _nothing_forgotten(gap, _aligned_times(gap), 2.0)
+    assert not _nothing_forgotten(gap, _aligned_times([gap])[0], 2.0)
     # The same gap with nobody seen in it: the scene's own tracker never looked.
     alone_gap = [walker("b", np.r_[0.0, 0.4, 3.6], (0, 2), (1, 0), rng)]
-    assert _nothing_forgotten(alone_gap, _aligned_times(alone_gap), 2.0)
+    assert _nothing_forgotten(alone_gap, _aligned_times([alone_gap])[0], 2.0)
     # Last seen 2.4 s before the scene's end: forgotten at the end.
     stale = [walker("a", np.arange(10) * 0.4, (0, 0), (1, 0), rng),
              walker("b", np.arange(3) * 0.4, (0, 2), (1, 0), rng)]
-    assert not _nothing_forgotten(stale, _aligned_times(stale), 2.0)
+    assert not _nothing_forgotten(stale, _aligned_times([stale])[0], 2.0)
     bad = [Track("b", np.array([0.0, 0.4]), np.array([[0.0, 0.0], [np.nan, 1.0]]))]
-    assert not _nothing_forgotten(bad, _aligned_times(bad), 2.0)
+    assert not _nothing_forgotten(bad, _aligned_times([bad])[0], 2.0)
+
+
+def test_every_scene_is_aligned_on_its_own_last_observation():
+    from service.core.stateless_goals import _aligned_times
+
+    rng = np.random.default_rng(2)
+    early = [walker("a", np.arange(4) * 0.4, (0, 0), (1, 0), rng),
+             walker("b", np.arange(2) * 0.4 + 0.1, (0, 2), (1, 0), rng)]
+    late = [walker("a", 100.0 + np.arange(3) * 0.4, (0, 0), (1, 0), rng)]
+    first, nobody, second = _aligned_times([early, [], late])
+    np.testing.assert_array_equal(first, [-1.2, -0.8, -0.4, 0.0, -1.1, -0.7])
+    assert nobody.shape == (0,)
+    np.testing.assert_array_equal(second, [-0.8, -0.4, 0.0])
