@@ -93,7 +93,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         await service.load(settings.model, settings.ort_threads)
         tune_for_serving()  # the start-up heap, engine included, is frozen as it is now
         loop_cpus = allowed_cpus()  # the event loop's, restored at shutdown
-        service.keep_workers_on(loop_cpus)
+        if settings.bulk_on_engine_cpu:  # the bulk lane made later, on the loop: every CPU
+            service.bulk_cpus = loop_cpus
         if settings.engine_cpu is not None:
             service.engine_cpus = pin_event_loop(settings.engine_cpu, loop_cpus)
         grpc_server = None

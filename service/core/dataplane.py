@@ -95,9 +95,8 @@ class DataPlane:
         self.on_engine_call = on_engine_call
         #: The latency lane's CPU set, when pinned (``service.api.app``'s lifespan sets it).
         self.engine_cpus: frozenset[int] | None = None
-        #: Every CPU the process may use, taken before the event loop is pinned to fewer: the
-        #: bulk lane's and the worker pools' threads run on them (:meth:`keep_workers_on`).
-        self.worker_cpus: frozenset[int] | None = None
+        #: The CPUs of the engine's bulk lane (None: the event loop's, which starts it).
+        self.bulk_cpus: frozenset[int] | None = None
         self._scheduler: EngineScheduler | None = None
         #: Where requests' CPU work runs: small and large ones apart (service/core/workers.py).
         self.workers = Workers()
@@ -105,11 +104,6 @@ class DataPlane:
         self.readiness = Readiness(store, lambda: self.model_ready)
 
     # ------------------------------------------------------------------ life cycle
-    def keep_workers_on(self, cpus: frozenset[int] | None) -> None:
-        """Run the threads made from now on (the engine's bulk lane, the worker pools) on
-        ``cpus``, whatever the event loop that starts them is pinned to later."""
-        self.worker_cpus = self.workers.cpus = cpus
-
     async def load(self, model_path: Any, ort_threads: int) -> None:
         """Load and warm up the engine off the event loop, unless one was given."""
         if self.loaded is None:
@@ -141,8 +135,10 @@ class DataPlane:
     def model_card(self) -> dict[str, Any]:
         """The engine's card and what it loaded, and how this process serves it."""
         cpus = None if self.engine_cpus is None else sorted(self.engine_cpus)
+        bulk = None if self.bulk_cpus is None else sorted(self.bulk_cpus)
         return {**self.engine.describe(),
-                "serving": {"engine_cpus": cpus, "limits": self.limits.as_json(),
+                "serving": {"engine_cpus": cpus, "bulk_cpus": bulk,
+                            "limits": self.limits.as_json(),
                             "history_points_used": HISTORY_LIMIT}}
 
     async def in_thread(self, call: Callable[..., Result], *args: Any, bulk: bool = False
@@ -384,7 +380,7 @@ class DataPlane:
         if self._scheduler is None or self._scheduler.engine is not engine:
             self._scheduler = EngineScheduler(engine, on_call=self.on_engine_call,
                                               cpus=self.engine_cpus,
-                                              bulk_cpus=self.worker_cpus)
+                                              bulk_cpus=self.bulk_cpus)
         return self._scheduler.submit(scenes, mask)
 
     @property

@@ -7,8 +7,8 @@ worker threads, off the event loop.
   in one ``Engine.predict`` per module mask (ONNX Runtime's cost here is mostly per graph node,
   not per agent: a 3-agent scene takes 3.6 ms in the fast graph, 100 such scenes in one call
   about 15 ms); a request that finds it idle runs at once.
-- The bulk lane (one thread per engine parallel call, at a lower OS priority, on every CPU of
-  the process: ``bulk_cpus``) serves the rest,
+- The bulk lane (one thread per engine parallel call, at a lower OS priority, on
+  ``bulk_cpus``) serves the rest,
   cut into engine calls of at most ``BULK_CALL_AGENTS`` agents (a scene is never split), taken
   round-robin across the large requests waiting, so two batches share the lane and neither
   holds it for its whole length. Running at nice +``workers.BULK_NICE``, its threads take the
@@ -83,10 +83,9 @@ class EngineScheduler:
             ``parallel_calls`` (the ONNX engine).
         on_call: called after every engine call with (seconds, scenes, requests).
         cpus: the CPUs the latency lane's thread runs on (None: any).
-        bulk_cpus: the CPUs the bulk lane's threads run on: the process's, taken before its
-            event loop was pinned off the latency lane's CPU (a new thread inherits its
-            creator's affinity on Linux, and the scheduler is made on the event loop, so
-            without them the two bulk threads shared the loop's one CPU). None: as inherited.
+        bulk_cpus: the CPUs the bulk lane's threads run on. None: those of the thread that
+            makes the scheduler (a new thread inherits its creator's affinity on Linux): in
+            the service the event loop's, every CPU but the latency lane's when pinned.
     """
 
     def __init__(self, engine: Predictor, on_call: EngineCallHook | None = None,

@@ -92,6 +92,12 @@ class Settings(BaseSettings):
             as 'auto' (the default: the last CPU when one worker runs on two or more), 'none'
             or a number; with several workers only 'auto' or 'none' (then none pins: they
             would share it).
+        bulk_on_engine_cpu: let the engine's bulk lane (large requests' engine calls, at a
+            low OS priority) run on the latency lane's CPU too, not only on the event loop's:
+            on 2 cores the largest requests take half as long and batches of 50 × 20 agents
+            with 2 in flight run ~1.4× faster, while a 20-agent snapshot's p99 under the
+            largest requests rises from ~39 to ~56 ms (docs/benchmarks.md). For a scoring
+            server; off (the default) keeps that CPU for small requests. No effect unpinned.
         malloc_mmap_threshold_mib: glibc's mmap threshold, with its trim threshold twice it,
             set when the app starts unless the environment already tunes malloc
             (service/core/allocator.py, docs/benchmarks.md); 0 leaves glibc's defaults.
@@ -120,6 +126,7 @@ class Settings(BaseSettings):
     grpc_port: int | None = Field(None, ge=1, le=65535)
     grpc_host: str | None = None
     engine_cpu: int | None = Field("auto", validate_default=True)  # type: ignore[assignment]
+    bulk_on_engine_cpu: bool = False
     malloc_mmap_threshold_mib: int = Field(32, ge=0, le=MAX_MMAP_THRESHOLD_MIB)
 
     @field_validator("api_keys", mode="before")

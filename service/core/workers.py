@@ -18,8 +18,6 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
-from sfmgnet.cpus import set_thread_cpus
-
 logger = logging.getLogger(__name__)
 Result = TypeVar("Result")
 
@@ -44,29 +42,23 @@ def lower_this_threads_priority() -> None:
 
 
 class Workers:
-    """The two pools (created on first use, shut down by :meth:`close`).
+    """The two pools (created on first use, shut down by :meth:`close`). Their threads run
+    where the event loop's thread, which starts them, may run (every CPU but the latency
+    lane's when pinned): they hold the GIL most of the time, and let onto the latency lane's
+    CPU too they took it from the loop more often (a snapshot's p99 under the largest
+    requests 38 → 113 ms; docs/benchmarks.md)."""
 
-    Args:
-        cpus: the CPUs the pools' threads run on (None: as inherited from the thread that
-            first hands a pool work, the event loop's, which may have been pinned to fewer).
-    """
-
-    def __init__(self, cpus: frozenset[int] | None = None) -> None:
-        self.cpus = cpus
+    def __init__(self) -> None:
         self._small: ThreadPoolExecutor | None = None
         self._bulk: ThreadPoolExecutor | None = None
 
     def pool(self, bulk: bool) -> ThreadPoolExecutor:
         if bulk:
             if self._bulk is None:
-                self._bulk = ThreadPoolExecutor(BULK_THREADS, thread_name_prefix="service-bulk",
-                                                initializer=set_thread_cpus,
-                                                initargs=(self.cpus,))
+                self._bulk = ThreadPoolExecutor(BULK_THREADS, thread_name_prefix="service-bulk")
             return self._bulk
         if self._small is None:
-            self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu",
-                                             initializer=set_thread_cpus,
-                                             initargs=(self.cpus,))
+            self._small = ThreadPoolExecutor(SMALL_THREADS, thread_name_prefix="service-cpu")
         return self._small
 
     async def run(self, call: Callable[..., Result], *args: Any, bulk: bool = False,

@@ -146,14 +146,19 @@ def test_the_environment_is_read_a_flag_given_wins_and_workers_never_pin(started
     assert "SFMGNET_ENGINE_CPU: 'fast'; 'auto', 'none' or a CPU" in capsys.readouterr().err
 
 
-def test_a_pinned_event_loop_leaves_every_cpu_to_the_bulk_threads(make_client, predict_body):
-    """The event loop pinned off the latency lane's CPU starts the bulk lane's and the worker
-    pools' threads, which must not inherit its fewer CPUs (they did: two batches in flight
-    ran on one core)."""
+@pytest.mark.parametrize("shared", [False, True])
+def test_the_bulk_lane_runs_beside_the_event_loop_or_everywhere(make_client, predict_body,
+                                                                shared):
+    """Pinned, the latency lane keeps its CPU: the bulk lane and the worker pools, started by
+    the event loop, run on the loop's CPUs; with ``bulk_on_engine_cpu`` the bulk lane runs on
+    every CPU of the process (made by the pinned loop, its threads must be moved there, or they
+    inherit the loop's CPUs)."""
     cpu = max(ALLOWED)
-    client = make_client(engine_cpu=str(cpu))
+    client = make_client(engine_cpu=str(cpu), bulk_on_engine_cpu=shared)
     service = client.app.state.service
-    assert service.engine_cpus == {cpu}
+    serving = client.get("/v1/model").json()["serving"]
+    assert serving["engine_cpus"] == [cpu]
+    assert serving["bulk_cpus"] == (sorted(ALLOWED) if shared else None)
     scene = {"agents": predict_body["agents"]}
     scenes = [scene] * (LATENCY_LANE_AGENTS // len(scene["agents"]) + 1)  # the bulk lane's
     response = client.post("/v1/batch", json={"scenes": scenes})
@@ -161,7 +166,8 @@ def test_a_pinned_event_loop_leaves_every_cpu_to_the_bulk_threads(make_client, p
     lanes = {thread.name: os.sched_getaffinity(thread.native_id)
              for thread in service._scheduler._threads}
     assert lanes.pop("engine-latency") == {cpu}
-    assert lanes and all(cpus == ALLOWED for cpus in lanes.values()), lanes
+    bulk = ALLOWED if shared else ALLOWED - {cpu}
+    assert lanes and all(cpus == bulk for cpus in lanes.values()), lanes
     pool_threads = list(service.workers.pool(bulk=True)._threads)
-    assert pool_threads and all(os.sched_getaffinity(t.native_id) == ALLOWED
+    assert pool_threads and all(os.sched_getaffinity(t.native_id) == ALLOWED - {cpu}
                                 for t in pool_threads)

@@ -37,6 +37,7 @@ VALUES = {
     "SFMGNET_GRPC_PORT": ("50099", "grpc_port", 50099),
     "SFMGNET_GRPC_HOST": ("0.0.0.0", "grpc_host", "0.0.0.0"),
     "SFMGNET_ENGINE_CPU": ("none", "engine_cpu", None),
+    "SFMGNET_BULK_ON_ENGINE_CPU": ("true", "bulk_on_engine_cpu", True),
     "SFMGNET_MALLOC_MMAP_THRESHOLD_MIB": ("16", "malloc_mmap_threshold_mib", 16),
 }
 #: Values of other settings a variable needs beside it to be valid.
@@ -105,6 +106,7 @@ def test_only_the_documented_names_are_read(environment):
     ("SFMGNET_MODEL", "models/none.onnx", "no such file: models/none.onnx"),
     ("SFMGNET_MAX_AGENTS", "0", "greater than or equal to 1"),
     ("SFMGNET_ENGINE_CPU", "4096", "4096; this process runs on CPUs"),
+    ("SFMGNET_BULK_ON_ENGINE_CPU", "sometimes", "valid boolean"),
     ("SFMGNET_API_KEYS_FILE", "/nonexistent/keys", "No such file"),
     ("SFMGNET_WORKERS", "2", "the in-memory session store lives in one process"),
 ])
