@@ -194,10 +194,13 @@ async def run(url: str, pid: int, seconds: float, predict_clients: int, batch_cl
             "rss_mb": rss[::8]}
 
 
-def start_server(args: list[str]) -> tuple[subprocess.Popen, str, Any]:
+def start_server(args: list[str], settings: dict[str, str] | None = None
+                 ) -> tuple[subprocess.Popen, str, Any]:
+    """``sfmgnet serve`` with default settings but ``settings`` (SFMGNET_* variables)."""
     port = free_port()
     log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
     env = {k: v for k, v in os.environ.items() if not k.startswith("SFMGNET_")}
+    env.update(settings or {})
     process = subprocess.Popen([sys.executable, "-m", "sfmgnet.cli", "serve", "--port",
                                 str(port), *args], env=env, stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
@@ -221,8 +224,12 @@ def main() -> None:
     parser.add_argument("--batch-clients", type=int, default=1)
     parser.add_argument("--model", default=None, help="default: the service's (sfmgnet.onnx)")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--bulk-on-engine-cpu", action="store_true",
+                        help="serve with SFMGNET_BULK_ON_ENGINE_CPU=true (a scoring server)")
     args = parser.parse_args()
-    process, url, log = start_server(["--model", args.model] if args.model else [])
+    process, url, log = start_server(
+        ["--model", args.model] if args.model else [],
+        {"SFMGNET_BULK_ON_ENGINE_CPU": "true"} if args.bulk_on_engine_cpu else None)
     try:
         row = asyncio.run(run(url, process.pid, args.seconds, args.predict_clients,
                               args.batch_clients))
