@@ -108,16 +108,14 @@ def _aligned_times(scene_tracks: Sequence[Sequence[Track]]) -> list[np.ndarray]:
         return [np.empty(0) for _ in scene_tracks]
     counts = np.fromiter((len(t.times_s) for t in tracks), dtype=np.int64, count=len(tracks))
     times = np.concatenate([t.times_s for t in tracks])
-    track_ends = np.cumsum(counts)
     scene_sizes = np.array([len(scene) for scene in scene_tracks])
-    scene_last_track = np.cumsum(scene_sizes) - 1
-    observed = scene_sizes > 0
+    observed = scene_sizes > 0  # reduceat needs each scene's first track, so only these
+    first_track = (np.cumsum(scene_sizes) - scene_sizes)[observed]
     # Each scene's end: the latest last time of its tracks.
     ends = np.zeros(len(scene_tracks))
-    firsts = (scene_last_track - scene_sizes + 1)[observed]
-    ends[observed] = np.maximum.reduceat(times[track_ends - 1], firsts)
+    ends[observed] = np.maximum.reduceat(times[np.cumsum(counts) - 1], first_track)
     scene_observations = np.zeros(len(scene_tracks), dtype=np.int64)
-    scene_observations[observed] = np.add.reduceat(counts, firsts)
+    scene_observations[observed] = np.add.reduceat(counts, first_track)
     aligned = np.round(times - np.repeat(ends, scene_observations), _ALIGNED_TIME_DECIMALS)
     return np.split(aligned, np.cumsum(scene_observations)[:-1])
 
